@@ -1,0 +1,209 @@
+"""The meshes of a case: vesicle (relaxed where needed), particle, its mass properties and pose.
+
+Built meshes are cached on disk by a hash of everything they depend on (shape, vertex
+count, parameters, the moduli a relaxation uses, the vwsim version), so a sweep of a
+hundred jobs builds and relaxes each distinct vesicle once. The cache lives in
+``$VWSIM_CACHE`` (default ``~/.cache/vwsim``); a corrupt entry is rebuilt.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from vwsim import __version__
+from vwsim.config import Case
+from vwsim.errors import ConfigError, MeshError
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("VWSIM_CACHE", Path.home() / ".cache" / "vwsim"))
+
+
+def _key(payload: dict) -> str:
+    text = json.dumps(payload, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def _cached(kind: str, payload: dict, build: Callable[[], tuple[np.ndarray, np.ndarray]]):
+    """Return (V, F) from the cache, or build, store atomically and return."""
+    path = cache_dir() / f"{kind}-{_key(payload)}.npz"
+    if path.is_file():
+        try:
+            with np.load(path) as data:
+                return np.ascontiguousarray(data["vertices"]), np.ascontiguousarray(data["faces"])
+        except Exception:  # a truncated or foreign file: rebuild it
+            pass
+    V, F = build()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, vertices=V, faces=F)
+        os.replace(tmp, path)
+    except OSError:
+        pass  # a read-only cache only costs time
+    return V, F
+
+
+def _file_fingerprint(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:20]
+
+
+@dataclass
+class CaseMeshes:
+    """Vesicle and particle meshes of a case, with the particle's body frame and initial pose.
+
+    particle_body_vertices are relative to the particle's centre of mass, in its principal
+    frame; lab positions are center + R(quaternion) @ body.
+    """
+
+    vesicle_vertices: np.ndarray
+    vesicle_faces: np.ndarray
+    particle_body_vertices: np.ndarray
+    particle_faces: np.ndarray
+    mass: object  # vwsim.geometry.mass.MassProperties in the body frame
+    center: np.ndarray
+    quaternion: np.ndarray
+    relaxed: bool
+
+    def particle_lab_vertices(self) -> np.ndarray:
+        from vwsim.geometry.rotation import quat_to_matrix
+
+        return self.center + self.particle_body_vertices @ quat_to_matrix(self.quaternion).T
+
+    def write(self, outdir: Path) -> list[Path]:
+        import meshio
+
+        outdir = Path(outdir)
+        outdir.mkdir(parents=True, exist_ok=True)
+        out = []
+        for name, V, F in (("vesicle", self.vesicle_vertices, self.vesicle_faces),
+                           ("particle", self.particle_lab_vertices(), self.particle_faces)):
+            path = outdir / f"{name}.ply"
+            meshio.write(path, meshio.Mesh(V, [("triangle", F)]), binary=True)
+            out.append(path)
+        return out
+
+
+def build_vesicle_mesh(case: Case) -> tuple[np.ndarray, np.ndarray]:
+    """The starting vesicle mesh (before relaxation), from a shape name or a file."""
+    from vwsim.geometry.checks import check_mesh, load_mesh
+    from vwsim.geometry.vesicle import build_vesicle
+
+    ves = case.vesicle
+    if ves.is_file:
+        path = case.resolve_path(ves.shape)
+        V, F = load_mesh(path)
+        check_mesh(V, F, str(path))
+        return V, F
+    payload = {"v": __version__, "shape": ves.shape, "n": ves.vertices, "area": ves.area}
+    return _cached("vesicle", payload, lambda: build_vesicle(ves.shape, ves.vertices, ves.area))
+
+
+def build_particle_mesh(case: Case) -> tuple[np.ndarray, np.ndarray]:
+    """The particle mesh as built (its own frame), from a shape name or a checked file."""
+    from vwsim.geometry.checks import check_mesh, load_mesh
+    from vwsim.geometry.particle import build_particle
+
+    par = case.particle
+    if par.is_file:
+        path = case.resolve_path(par.shape)
+        V, F = load_mesh(path)
+        check_mesh(V, F, str(path))
+        return V, F
+    payload = {"v": __version__, "shape": par.shape, "n": par.vertices, "params": dict(par.params)}
+    try:
+        return _cached("particle", payload, lambda: build_particle(par.shape, par.vertices, **par.params))
+    except ValueError as exc:
+        raise ConfigError("particle", str(exc)) from None
+
+
+def needs_relaxation(case: Case) -> bool:
+    """A vesicle relaxes when it is not already at its target: non-spherical start or v < 1 with kappa_v > 0."""
+    ves = case.vesicle
+    if not ves.relax:
+        return False
+    return ves.shape != "sphere" or (ves.reduced_volume < 1.0 and ves.kappa_v > 0)
+
+
+def build_case_meshes(case: Case, progress: Callable[[str], None] | None = None) -> CaseMeshes:
+    """Build every mesh of the case, relax the vesicle where needed, place the particle."""
+    from vwsim.geometry.mass import mass_properties
+    from vwsim.geometry.placement import place_particle
+
+    V, F = build_vesicle_mesh(case)
+    relaxed = False
+    if needs_relaxation(case):
+        from vwsim.dynamics.relax import relax_vesicle_cached
+
+        if progress:
+            progress(f"relaxing the vesicle to reduced volume {case.vesicle.reduced_volume:g} ...")
+        V, F = relax_vesicle_cached(case, V, F)
+        relaxed = True
+
+    PV, PF = build_particle_mesh(case)
+    par = case.particle
+    vesicle_mass = case.vesicle.vertex_mass * len(V)
+    mp = mass_properties(PV, PF, par.mass_ratio * vesicle_mass)
+    # body frame: centre of mass at the origin, principal axes along x, y, z
+    body = np.ascontiguousarray((PV - mp.center_of_mass) @ mp.principal_axes)
+    mp_body = mass_properties(body, PF, mp.mass if hasattr(mp, "mass") else par.mass_ratio * vesicle_mass)
+    if par.center is not None:
+        center = np.asarray(par.center, dtype=np.float64)
+        from vwsim.geometry.placement import orientation_quaternion
+
+        quaternion = np.asarray(par.quaternion, dtype=np.float64) if par.quaternion is not None else \
+            orientation_quaternion(par.shape, par.orientation, np.array([0.0, 0.0, 1.0]), body_frame=mp.principal_axes)
+    else:
+        try:
+            center, quaternion = place_particle(
+                V, F, body, site=par.site, gap=par.gap, orientation=par.orientation,
+                quaternion=par.quaternion, shape=par.shape, body_frame=mp.principal_axes)
+        except ValueError as exc:
+            raise ConfigError("particle.orientation", str(exc)) from None
+    return CaseMeshes(V, F, body, np.ascontiguousarray(PF), mp_body, np.asarray(center, float),
+                      np.asarray(quaternion, float), relaxed)
+
+
+def mesh_report(case: Case, m: CaseMeshes) -> str:
+    """A table of the two meshes: counts, area, volume, shape measures and mesh quality."""
+    from vwsim.geometry.kernels import edge_length_spread, min_angle_degrees, total_area, enclosed_volume
+    from vwsim.physics.bending import bending_energy_forces
+    from vwsim.geometry.topology import build_topology
+
+    rows = []
+    for name, V, F in (("vesicle", m.vesicle_vertices, m.vesicle_faces),
+                       ("particle", m.particle_body_vertices, m.particle_faces)):
+        A = total_area(V, F)
+        vol = enclosed_volume(V, F)
+        rv = 6 * math.sqrt(math.pi) * vol / A**1.5
+        row = {"mesh": name, "vertices": len(V), "faces": len(F), "area": f"{A:.5f}",
+               "volume": f"{vol:.5f}", "reduced_volume": f"{rv:.4f}",
+               "min_angle_deg": f"{min_angle_degrees(V, F):.2f}",
+               "edge_spread": f"{edge_length_spread(V, F):.3f}"}
+        if name == "vesicle":
+            topo = build_topology(F, len(V))
+            e, _ = bending_energy_forces(V, topo, case.vesicle.kappa_b or 1.0, case.vesicle.H0)
+            row["E_bend/8pi_kb"] = f"{e / (8 * math.pi * (case.vesicle.kappa_b or 1.0)):.4f}"
+            row["R_eff"] = "-"
+            row["principal_moments"] = "-"
+        else:
+            row["E_bend/8pi_kb"] = "-"
+            row["R_eff"] = f"{m.mass.r_eff:.5f}"
+            row["principal_moments"] = " ".join(f"{x:.3e}" for x in m.mass.principal_moments)
+        rows.append(row)
+    keys = list(rows[0])
+    widths = {k: max(len(k), *(len(str(r[k])) for r in rows)) for k in keys}
+    lines = ["  ".join(k.ljust(widths[k]) for k in keys)]
+    lines += ["  ".join(str(r[k]).ljust(widths[k]) for k in keys) for r in rows]
+    if m.relaxed:
+        lines.append(f"vesicle relaxed to its target reduced volume {case.vesicle.reduced_volume:g}")
+    return "\n".join(lines)

@@ -1,0 +1,67 @@
+"""observables.csv: one row every ``log_every`` steps, columns of the user contract first."""
+from __future__ import annotations
+
+import csv
+import os
+from pathlib import Path
+
+import numpy as np
+
+COLUMNS = (
+    "step", "time", "wrapping_fraction", "energy_bending", "energy_adhesion", "energy_area",
+    "energy_volume", "energy_umbrella", "energy_kinetic", "energy_total", "area", "volume",
+    "reduced_volume", "particle_x", "particle_y", "particle_z", "particle_vx", "particle_vy",
+    "particle_vz", "particle_qw", "particle_qx", "particle_qy", "particle_qz", "particle_wx",
+    "particle_wy", "particle_wz", "rotation_angle", "axis_azimuth", "axis_polar", "contact_vertices",
+    # vwsim's own, beyond the contract
+    "energy_local_area", "energy_tether", "min_angle_deg", "edge_spread", "max_local_area_change",
+    "inverted_faces", "edge_flips",
+)
+
+
+class ObservablesWriter:
+    """Appends rows to observables.csv; on resume, drops rows logged after the checkpoint."""
+
+    def __init__(self, path: str | Path, resume_from_step: int | None = None):
+        self.path = Path(path)
+        if resume_from_step is not None and self.path.exists():
+            with open(self.path, newline="") as fh:
+                rows = list(csv.reader(fh))
+            keep = [rows[0]] + [r for r in rows[1:] if r and int(r[0]) <= resume_from_step]
+            tmp = self.path.with_suffix(".csv.tmp")
+            with open(tmp, "w", newline="") as fh:
+                csv.writer(fh).writerows(keep)
+            os.replace(tmp, self.path)
+            self._fh = open(self.path, "a", newline="")
+        else:
+            self._fh = open(self.path, "w", newline="")
+            self._fh.write(",".join(COLUMNS) + "\n")
+        self.last_row: dict | None = None
+
+    def write(self, row: dict) -> None:
+        self._fh.write(",".join(_fmt(row[c]) for c in COLUMNS) + "\n")
+        self.last_row = row
+
+    def flush(self) -> None:
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self.flush()
+            self._fh.close()
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    return repr(float(v))
+
+
+def read_observables(path: str | Path) -> dict[str, np.ndarray]:
+    """observables.csv as a dict of column arrays."""
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    header, body = rows[0], [r for r in rows[1:] if r]
+    data = np.array(body, dtype=np.float64).reshape(len(body), len(header))
+    return {h: data[:, i] for i, h in enumerate(header)}
