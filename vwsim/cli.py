@@ -62,5 +62,128 @@ def mesh(case_file: Path, outdir: Path | None):
         click.echo(f"wrote {p}")
 
 
+@main.command()
+@click.argument("case_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Output folder (default: runs/<run.name>).")
+@click.option("--resume", is_flag=True, help="Continue from OUTDIR/checkpoint.h5 (bit-identical).")
+@click.option("--steps", type=click.IntRange(min=1), default=None, help="Total step count (overrides run.steps).")
+@click.option("--quiet", is_flag=True, help="No progress output.")
+@_reports_errors
+def run(case_file: Path, outdir: Path | None, resume: bool, steps: int | None, quiet: bool):
+    """Simulate CASE_FILE; write case.toml, observables.csv, trajectory, checkpoint.h5, summary.json."""
+    from vwsim.run import run_case
+
+    progress, log = _progress_reporters(quiet)
+    result = run_case(case_file, outdir, resume=resume, steps=steps, progress=progress, log=log)
+    if not quiet:
+        click.echo("", err=True)
+    chi = result.summary["final"]["wrapping_fraction"]
+    click.echo(f"{result.status}: {result.steps} steps in {result.summary['wall_seconds']:.1f} s "
+               f"({result.summary['steps_per_second']:.0f} steps/s); output in {result.outdir}")
+    click.echo(f"final wrapping fraction: {chi:.4f}")
+    if result.status == "interrupted":
+        sys.exit(130)
+
+
+def _progress_reporters(quiet: bool):
+    """A progress line on a terminal (steps, ETA, steps/s, chi); periodic plain lines otherwise (Slurm logs)."""
+    if quiet:
+        return None, None
+    tty = sys.stderr.isatty()
+    state = {"last": 0.0}
+
+    def progress(step, total, chi, rate):
+        import time
+
+        now = time.monotonic()
+        if not tty and now - state["last"] < 30 and step < total:
+            return
+        state["last"] = now
+        eta = (total - step) / rate if rate > 0 else float("inf")
+        width = 30
+        filled = int(width * step / total)
+        line = (f"[{'#' * filled}{'.' * (width - filled)}] {step}/{total} steps  "
+                f"{rate:.0f} steps/s  ETA {eta:.0f} s  chi {chi:.3f}")
+        click.echo(("\r" + line) if tty else line, err=True, nl=not tty)
+
+    def log(msg):
+        click.echo(msg, err=True)
+
+    return progress, log
+
+
+@main.command()
+@click.argument("grid_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Sweep folder (default: runs/<grid file stem>).")
+@click.option("-j", "--jobs", type=click.IntRange(min=1), default=None,
+              help="Run the jobs locally on N processes, one numba thread each (default 1).")
+@click.option("--slurm", is_flag=True, help="Write DIR/sweep.sbatch, a Slurm job array of the jobs still to run.")
+@click.option("--submit", is_flag=True, help="With --slurm: submit it with sbatch and record the task ids.")
+@click.option("--dry-run", is_flag=True, help="List the jobs and what would happen to each; write nothing.")
+@_reports_errors
+def sweep(grid_file: Path, outdir: Path | None, jobs: int | None, slurm: bool, submit: bool, dry_run: bool):
+    """Expand GRID_FILE into one job folder per point and run them, locally or as a Slurm job array.
+
+    Completed jobs are skipped and interrupted ones resumed, so the same command can be run
+    again at any time. Exit status: 0 all jobs completed (or the script was written), 1 some
+    did not, 2 bad sweep file, 130 interrupted.
+    """
+    from vwsim.sweep import sweep_main
+
+    if submit and not slurm:
+        raise click.UsageError("--submit needs --slurm")
+    if slurm and jobs is not None:
+        raise click.UsageError("--jobs runs the jobs here; with --slurm, Slurm runs them")
+    sys.exit(sweep_main(grid_file, outdir, workers=jobs or 1, slurm=slurm, do_submit=submit, dry_run=dry_run,
+                        echo=click.echo))
+
+
+@main.command()
+@click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--format", "fmt", type=click.Choice(["table", "csv", "json", "markdown"]), default="table",
+              show_default=True, help="Output format (csv and json keep full precision and each run's path).")
+@click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write the PNG figures (chi, membrane, orientation, energy vs chi, snapshots) into DIR.")
+@click.option("--units", type=click.Choice(["sim", "physical"]), default="sim", show_default=True,
+              help="Simulation units, or physical ones through each run's [units] table (s, um, kBT).")
+@click.option("--sort", "sort_key", metavar="KEY", default=None,
+              help="Order rows by a column (e.g. chi_final, t_chi50, adhesion.u_mod).")
+@click.option("--descending", is_flag=True, help="With --sort: largest first.")
+@click.option("--where", "where", metavar="EXPR", multiple=True,
+              help="Keep rows where KEY<op>VALUE holds (op: = != < <= > >=), e.g. 'adhesion.u_mod>=6'; repeatable.")
+@click.option("--phase", nargs=2, metavar="ROW COL", default=None,
+              help="Print the wrapping-phase table instead: final state with ROW down and COL across.")
+@click.option("--snapshot-times", metavar="T1,T2,...", default=None,
+              help="With --plot: snapshot times in report units (default: first, middle and last frame).")
+@_reports_errors
+def analyze(paths: tuple[Path, ...], fmt: str, plot_dir: Path | None, units: str, sort_key: str | None,
+            descending: bool, where: tuple[str, ...], phase: tuple[str, str] | None,
+            snapshot_times: str | None):
+    """Tabulate (and plot) run folders and sweep folders: one row per run or job.
+
+    Unfinished jobs are listed with their status (pending, running, interrupted,
+    unstable, failed). See docs/analyze.md for the columns and thresholds.
+    """
+    from vwsim.analysis.tables import (filter_rows, format_table, load_runs, parse_times, phase_table,
+                                       referenced_params, sort_rows, summarize)
+
+    times = parse_times(snapshot_times)
+    runs = load_runs(paths)
+    rows = summarize(runs, units, params=referenced_params(where, sort_key, *(phase or ())))
+    rows = filter_rows(rows, where)
+    if sort_key:
+        rows = sort_rows(rows, sort_key, descending)
+    click.echo(format_table(phase_table(rows, *phase) if phase else rows, fmt))
+    if plot_dir is not None:
+        from vwsim.analysis import make_plots
+
+        chosen = {row["path"] for row in rows}
+        files = make_plots([r for r in runs if str(r.path) in chosen], plot_dir, units=units,
+                           snapshot_times=times)
+        click.echo(f"wrote {len(files)} plots to {plot_dir}", err=True)
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

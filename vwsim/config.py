@@ -30,7 +30,7 @@ VESICLE_SHAPES = ("sphere", "prolate", "oblate", "biconcave")
 PARTICLE_SHAPES = ("sphere", "cube", "rod", "rounded_cube", "bowl", "tetrahedron")
 SCHEMES = ("vertex_to_surface", "vertex_to_vertex", "analytic_sphere")
 SITES = ("north_pole", "south_pole", "waist", "dimple")
-ORIENTATIONS = ("corner", "face", "edge", "tip", "side", "rim", "concave")
+ORIENTATIONS = ("corner", "face", "edge", "tip", "side", "rim", "concave", "convex", "identity")
 MOBILITY = ("all", "none", "translation", "rotation")
 MESH_SUFFIXES = (".ply", ".stl", ".obj", ".off", ".vtk", ".vtu", ".msh", ".gltf", ".glb", ".mesh")
 

@@ -88,7 +88,7 @@ class CaseMeshes:
         for name, V, F in (("vesicle", self.vesicle_vertices, self.vesicle_faces),
                            ("particle", self.particle_lab_vertices(), self.particle_faces)):
             path = outdir / f"{name}.ply"
-            meshio.write(path, meshio.Mesh(V, [("triangle", F)]), binary=True)
+            meshio.write(path, meshio.Mesh(V, [("triangle", F.astype(np.int32))]), binary=True)
             out.append(path)
         return out
 
@@ -155,42 +155,44 @@ def build_case_meshes(case: Case, progress: Callable[[str], None] | None = None)
     mp = mass_properties(PV, PF, par.mass_ratio * vesicle_mass)
     # body frame: centre of mass at the origin, principal axes along x, y, z
     body = np.ascontiguousarray((PV - mp.center_of_mass) @ mp.principal_axes)
-    mp_body = mass_properties(body, PF, mp.mass if hasattr(mp, "mass") else par.mass_ratio * vesicle_mass)
-    if par.center is not None:
-        center = np.asarray(par.center, dtype=np.float64)
-        from vwsim.geometry.placement import orientation_quaternion
+    mp_body = mass_properties(body, PF, mp.mass)
+    try:
+        if par.center is not None:
+            from vwsim.geometry.placement import orientation_quaternion
 
-        quaternion = np.asarray(par.quaternion, dtype=np.float64) if par.quaternion is not None else \
-            orientation_quaternion(par.shape, par.orientation, np.array([0.0, 0.0, 1.0]), body_frame=mp.principal_axes)
-    else:
-        try:
+            center = np.asarray(par.center, dtype=np.float64)
+            quaternion = (np.asarray(par.quaternion, dtype=np.float64) if par.quaternion is not None else
+                          orientation_quaternion(par.shape, par.orientation, np.array([0.0, 0.0, 1.0]),
+                                                 body_frame=mp.principal_axes))
+        else:
             center, quaternion = place_particle(
-                V, F, body, site=par.site, gap=par.gap, orientation=par.orientation,
+                V, F, body, PF, site=par.site, gap=par.gap, orientation=par.orientation,
                 quaternion=par.quaternion, shape=par.shape, body_frame=mp.principal_axes)
-        except ValueError as exc:
-            raise ConfigError("particle.orientation", str(exc)) from None
+    except ValueError as exc:
+        key = "particle.site" if "site" in str(exc) else "particle.orientation"
+        raise ConfigError(key, str(exc)) from None
     return CaseMeshes(V, F, body, np.ascontiguousarray(PF), mp_body, np.asarray(center, float),
                       np.asarray(quaternion, float), relaxed)
 
 
 def mesh_report(case: Case, m: CaseMeshes) -> str:
     """A table of the two meshes: counts, area, volume, shape measures and mesh quality."""
-    from vwsim.geometry.kernels import edge_length_spread, min_angle_degrees, total_area, enclosed_volume
-    from vwsim.physics.bending import bending_energy_forces
+    from vwsim.geometry.kernels import edge_length_spread, enclosed_volume, min_angle, total_area
     from vwsim.geometry.topology import build_topology
+    from vwsim.physics.bending import bending_energy_forces
 
     rows = []
     for name, V, F in (("vesicle", m.vesicle_vertices, m.vesicle_faces),
                        ("particle", m.particle_body_vertices, m.particle_faces)):
+        topo = build_topology(F, len(V))
         A = total_area(V, F)
         vol = enclosed_volume(V, F)
         rv = 6 * math.sqrt(math.pi) * vol / A**1.5
         row = {"mesh": name, "vertices": len(V), "faces": len(F), "area": f"{A:.5f}",
                "volume": f"{vol:.5f}", "reduced_volume": f"{rv:.4f}",
-               "min_angle_deg": f"{min_angle_degrees(V, F):.2f}",
-               "edge_spread": f"{edge_length_spread(V, F):.3f}"}
+               "min_angle_deg": f"{math.degrees(min_angle(V, F)):.2f}",
+               "edge_spread": f"{edge_length_spread(V, topo.edges):.3f}"}
         if name == "vesicle":
-            topo = build_topology(F, len(V))
             e, _ = bending_energy_forces(V, topo, case.vesicle.kappa_b or 1.0, case.vesicle.H0)
             row["E_bend/8pi_kb"] = f"{e / (8 * math.pi * (case.vesicle.kappa_b or 1.0)):.4f}"
             row["R_eff"] = "-"

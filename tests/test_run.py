@@ -1,0 +1,187 @@
+"""`vwsim run`: outputs of the contract, bit-identical resume, atomic checkpoints, signals, guards."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import meshio
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from vwsim.cli import main
+from vwsim.io.frames import read_frames
+from vwsim.io.observables import COLUMNS, read_observables
+from vwsim.run import run_case
+
+SMALL = """
+[run]
+name = "small"
+steps = {steps}
+dt = 0.002
+log_every = 20
+frame_every = 100
+checkpoint_every = {ckpt}
+seed = 7
+[vesicle]
+vertices = 162
+[particle]
+shape = "sphere"
+vertices = 162
+gap = 0.005
+mass_ratio = 1e-3
+[adhesion]
+u_mod = 6.0
+rho = 0.05
+[thermal]
+kT = {kT}
+"""
+
+
+def write_case(tmp_path, steps=300, ckpt=100, kT=0.0, name="case.toml"):
+    path = tmp_path / name
+    path.write_text(SMALL.format(steps=steps, ckpt=ckpt, kT=kT))
+    return path
+
+
+def test_run_writes_every_contract_output(tmp_path):
+    case = write_case(tmp_path)
+    res = CliRunner().invoke(main, ["run", str(case), "-o", str(tmp_path / "out"), "--quiet"])
+    assert res.exit_code == 0, res.output
+    out = tmp_path / "out"
+    assert "final wrapping fraction" in res.output and str(out) in res.output
+    for name in ("case.toml", "observables.csv", "checkpoint.h5", "summary.json", "trajectory.pvd"):
+        assert (out / name).is_file(), name
+    obs = read_observables(out / "observables.csv")
+    assert set(COLUMNS) <= set(obs)
+    assert list(obs["step"]) == list(range(0, 301, 20))
+    parts = [k for k in obs if k.startswith("energy_") and k not in ("energy_total",)]
+    assert np.allclose(sum(obs[k] for k in parts), obs["energy_total"], rtol=1e-12, atol=1e-14)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["steps"] == 300
+    assert summary["n_vesicle_vertices"] == 162
+    assert summary["final"]["step"] == 300
+    for key in ("wall_seconds", "steps_per_second", "n_particle_vertices"):
+        assert key in summary
+
+
+def test_frames_show_moving_vesicle_and_particle(tmp_path):
+    case = write_case(tmp_path)
+    run_case(case, tmp_path / "out")
+    frames = read_frames(tmp_path / "out")
+    vesicle = [f for t, part, f in frames if part == 0]
+    particle = [f for t, part, f in frames if part == 1]
+    assert len(vesicle) == len(particle) == 4  # steps 0, 100, 200, 300
+    first, last = meshio.read(vesicle[0]), meshio.read(vesicle[-1])
+    assert not np.allclose(first.points, last.points)
+    for key in ("mean_curvature", "adhesion_distance", "force"):
+        assert key in last.point_data
+    p0, p1 = meshio.read(particle[0]), meshio.read(particle[-1])
+    assert p0.points.shape == p1.points.shape and not np.allclose(p0.points, p1.points)
+
+
+@pytest.mark.parametrize("kT", [0.0, 1e-4])
+def test_resume_is_bit_identical(tmp_path, kT):
+    full = run_case(write_case(tmp_path, kT=kT, name="a.toml"), tmp_path / "full")
+    part = run_case(write_case(tmp_path, kT=kT, name="a.toml"), tmp_path / "part", steps=200)
+    assert part.steps == 200
+    resumed = run_case(write_case(tmp_path, kT=kT, name="a.toml"), tmp_path / "part", resume=True, steps=300)
+    a = (tmp_path / "full" / "observables.csv").read_text()
+    b = (tmp_path / "part" / "observables.csv").read_text()
+    assert a == b
+    with h5py.File(tmp_path / "full" / "checkpoint.h5") as f, h5py.File(tmp_path / "part" / "checkpoint.h5") as g:
+        for key in ("x", "v", "faces", "c", "q", "Lb"):
+            assert np.array_equal(f[key][()], g[key][()]), key
+    assert resumed.summary["final"] == full.summary["final"]
+
+
+def test_resume_of_completed_run_changes_nothing(tmp_path):
+    case = write_case(tmp_path, steps=100)
+    run_case(case, tmp_path / "out")
+    before = (tmp_path / "out" / "observables.csv").read_text()
+    res = CliRunner().invoke(main, ["run", str(case), "-o", str(tmp_path / "out"), "--resume", "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "out" / "observables.csv").read_text() == before
+
+
+def test_resume_without_checkpoint_starts_from_the_beginning(tmp_path):
+    res = run_case(write_case(tmp_path, steps=60), tmp_path / "fresh", resume=True)
+    assert res.status == "completed" and res.steps == 60
+
+
+def test_resume_refuses_a_changed_case(tmp_path):
+    case = write_case(tmp_path, steps=60)
+    run_case(case, tmp_path / "out")
+    case.write_text(case.read_text().replace("u_mod = 6.0", "u_mod = 8.0"))
+    res = CliRunner().invoke(main, ["run", str(case), "-o", str(tmp_path / "out"), "--resume", "--steps", "100"])
+    assert res.exit_code == 2 and "different case" in res.output
+
+
+def _spawn_run(case, out, *extra):
+    env = dict(os.environ)
+    return subprocess.Popen([sys.executable, "-m", "vwsim.cli", "run", str(case), "-o", str(out), "--quiet", *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+
+
+def _wait_for(path, timeout=120):
+    t0 = time.time()
+    while not path.exists():
+        if time.time() - t0 > timeout:
+            raise TimeoutError(path)
+        time.sleep(0.05)
+
+
+def test_sigterm_checkpoints_and_resume_finishes(tmp_path):
+    case = write_case(tmp_path, steps=200000, ckpt=0)
+    out = tmp_path / "out"
+    proc = _spawn_run(case, out)
+    _wait_for(out / "observables.csv")
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=60)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    step = summary["steps"]
+    assert 0 < step < 200000
+    with h5py.File(out / "checkpoint.h5") as f:
+        assert json.loads(f.attrs["step"]) == step
+    res = run_case(case, out, resume=True, steps=step + 40)
+    assert res.status == "completed" and res.steps == step + 40
+
+
+def test_kill_9_leaves_a_readable_checkpoint(tmp_path):
+    case = write_case(tmp_path, steps=10**7, ckpt=20)
+    out = tmp_path / "out"
+    proc = _spawn_run(case, out)
+    _wait_for(out / "checkpoint.h5")
+    for _ in range(5):  # kill at arbitrary moments, checkpoints being written every 20 steps
+        time.sleep(0.37)
+        with h5py.File(out / "checkpoint.h5") as f:
+            assert f["x"].shape == (162, 3)
+    proc.kill()
+    proc.wait(timeout=30)
+    with h5py.File(out / "checkpoint.h5") as f:
+        step = json.loads(f.attrs["step"])
+        assert f["x"].shape == (162, 3) and step > 0
+    res = run_case(case, out, resume=True, steps=step + 20)
+    assert res.status == "completed"
+
+
+def test_divergence_exits_3_after_saving_state(tmp_path):
+    case = write_case(tmp_path, steps=500)
+    case.write_text(case.read_text().replace("dt = 0.002", "dt = 0.5"))
+    res = CliRunner().invoke(main, ["run", str(case), "-o", str(tmp_path / "out"), "--quiet"])
+    assert res.exit_code == 3, res.output
+    assert "step" in res.output
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "unstable" and "error" in summary
+    assert (tmp_path / "out" / "checkpoint.h5").is_file()
+
+
+def test_python_api_returns_observables(tmp_path):
+    res = run_case(write_case(tmp_path, steps=40), tmp_path / "api")
+    obs = res.observables
+    assert obs["step"][-1] == 40 and 0.0 <= res.wrapping_fraction <= 1.05

@@ -1,0 +1,204 @@
+"""``vwsim run``: integrate a case and write everything the user contract lists.
+
+The run loop, in order, for each step s -> s + 1 (see vwsim.dynamics.simulation for the
+step itself):
+
+    step the state (BAOAB; forces at the new positions; edge flips on schedule)
+    guard: non-finite values, runaway displacement, inverted triangles -> exit 3
+    every log_every steps:        a row of observables.csv
+    every frame_every steps:      a VTU frame of vesicle and particle, trajectory.pvd updated
+    every checkpoint_every steps: checkpoint.h5 (atomic)
+    SIGINT/SIGTERM:               checkpoint + summary "interrupted", then stop
+
+``--resume`` restores the checkpoint (state, topology, random-generator state), drops
+observable rows and frames written after it, and continues: the numbers are identical
+bit for bit to a run that never stopped.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable, Mapping
+
+import numpy as np
+
+from vwsim.config import Case, load_case
+from vwsim.errors import UnstableSimulationError
+
+
+@dataclass
+class RunResult:
+    """What a run produced: its folder, final status, and the observables as arrays."""
+
+    outdir: Path
+    status: str
+    steps: int
+    summary: dict
+
+    @property
+    def observables(self) -> dict[str, np.ndarray]:
+        from vwsim.io.observables import read_observables
+
+        return read_observables(self.outdir / "observables.csv")
+
+    @property
+    def wrapping_fraction(self) -> float:
+        return float(self.summary["final"]["wrapping_fraction"])
+
+
+class _StopRequest:
+    """Turns SIGINT/SIGTERM into a flag the loop checks between steps."""
+
+    def __init__(self):
+        self.signum: int | None = None
+        self._previous = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._previous[sig] = signal.signal(sig, self._handler)
+            except ValueError:  # not the main thread (e.g. a notebook worker): no handler
+                pass
+        return self
+
+    def _handler(self, signum, frame):
+        self.signum = signum
+
+    def __exit__(self, *exc):
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+def _configure_threads(threads: int) -> int:
+    import numba
+
+    n = threads if threads > 0 else int(os.environ.get("NUMBA_NUM_THREADS", numba.config.NUMBA_NUM_THREADS))
+    n = max(1, min(n, numba.config.NUMBA_NUM_THREADS))
+    numba.set_num_threads(n)
+    return n
+
+
+def _write_json_atomic(path: Path, data: dict) -> None:
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def run_case(source: str | Path | Mapping | Case, outdir: str | Path | None = None, *, resume: bool = False,
+             steps: int | None = None, progress: Callable[[int, int, float, float], None] | None = None,
+             log: Callable[[str], None] | None = None) -> RunResult:
+    """Run a case (file path, nested dict or Case) into ``outdir`` (default runs/<name>).
+
+    ``steps`` overrides run.steps (the total, also with ``resume``). ``progress(step, total,
+    wrapping_fraction, steps_per_second)`` is called at every log row. Raises
+    UnstableSimulationError after saving state if the run diverges.
+    """
+    from vwsim.dynamics.simulation import Simulation
+    from vwsim.io.checkpoint import read_checkpoint
+    from vwsim.io.frames import FrameWriter
+    from vwsim.io.observables import ObservablesWriter
+
+    case = source if isinstance(source, Case) else load_case(source)
+    if steps is not None:
+        case = replace(case, run=replace(case.run, steps=int(steps)))
+    outdir = Path(outdir) if outdir is not None else Path("runs") / case.run.name
+    outdir.mkdir(parents=True, exist_ok=True)
+    log = log or (lambda msg: None)
+    cfg = case.run
+    threads = _configure_threads(cfg.threads)
+    ckpt_path = outdir / "checkpoint.h5"
+    summary_path = outdir / "summary.json"
+
+    sim = None
+    if resume and ckpt_path.exists():
+        arrays, attrs = read_checkpoint(ckpt_path)
+        sim = Simulation.from_checkpoint(case, arrays, attrs)
+        log(f"resuming {outdir} from step {sim.step_count}")
+        if sim.step_count >= cfg.steps and summary_path.exists():
+            summary = json.loads(summary_path.read_text())
+            if summary.get("status") == "completed":
+                return RunResult(outdir, "completed", sim.step_count, summary)
+    if sim is None:
+        from vwsim.geometry.build import build_case_meshes
+
+        sim = Simulation.from_case(case, build_case_meshes(case, progress=log))
+    start_step = sim.step_count
+    (outdir / "case.toml").write_text(case.to_toml())
+
+    resumed = start_step > 0
+    obs = ObservablesWriter(outdir / "observables.csv", resume_from_step=start_step if resumed else None)
+    frames = FrameWriter(outdir, resume_from_step=start_step if resumed else None) if cfg.frame_every else None
+    if not resumed:
+        obs.write(sim.observables())
+        if frames:
+            frames.write(sim.step_count, sim.time, *sim.frame_data())
+
+    def save_checkpoint():
+        arrays, attrs = sim.checkpoint_state()
+        from vwsim.io.checkpoint import write_checkpoint
+
+        obs.flush()
+        write_checkpoint(ckpt_path, arrays, attrs)
+
+    def summary(status: str, wall: float, extra: dict | None = None) -> dict:
+        done = sim.step_count - start_step
+        s = {"status": status, "steps": sim.step_count, "wall_seconds": wall,
+             "steps_per_second": done / wall if wall > 0 else 0.0,
+             "n_vesicle_vertices": sim.n_vertices, "n_particle_vertices": sim.n_particle_vertices,
+             "threads": threads, "adhesion_cutoff": sim.cutoff, "final": obs.last_row or sim.observables()}
+        if extra:
+            s.update(extra)
+        _write_json_atomic(summary_path, s)
+        return s
+
+    t0 = time.perf_counter()
+    status = "completed"
+    with _StopRequest() as stop:
+        try:
+            while sim.step_count < cfg.steps:
+                s = sim.step_count
+                nxt = min(cfg.steps, (s // cfg.log_every + 1) * cfg.log_every)
+                if cfg.frame_every:
+                    nxt = min(nxt, (s // cfg.frame_every + 1) * cfg.frame_every)
+                if cfg.checkpoint_every:
+                    nxt = min(nxt, (s // cfg.checkpoint_every + 1) * cfg.checkpoint_every)
+                sim.advance(nxt - s)
+                s = sim.step_count
+                if s % cfg.log_every == 0 or s == cfg.steps:
+                    row = sim.observables()
+                    obs.write(row)
+                    if row["inverted_faces"] > 0:
+                        raise UnstableSimulationError(s, f"{row['inverted_faces']} membrane triangles inverted")
+                    if progress:
+                        wall = time.perf_counter() - t0
+                        progress(s, cfg.steps, row["wrapping_fraction"], (s - start_step) / max(wall, 1e-9))
+                if cfg.frame_every and s % cfg.frame_every == 0:
+                    frames.write(s, sim.time, *sim.frame_data())
+                if cfg.checkpoint_every and s % cfg.checkpoint_every == 0:
+                    save_checkpoint()
+                if stop.signum is not None:
+                    status = "interrupted"
+                    break
+        except UnstableSimulationError as exc:
+            if obs.last_row is None or int(obs.last_row["step"]) != sim.step_count:
+                obs.write(sim.observables(finite_only=True))
+            if frames:
+                frames.write(sim.step_count, sim.time, *sim.frame_data())
+            save_checkpoint()
+            summary("unstable", time.perf_counter() - t0, {"error": str(exc)})
+            obs.close()
+            raise
+    if status == "completed" and obs.last_row is not None and int(obs.last_row["step"]) != sim.step_count:
+        obs.write(sim.observables())
+    save_checkpoint()
+    result = summary(status, time.perf_counter() - t0)
+    obs.close()
+    if status == "interrupted":
+        log(f"interrupted at step {sim.step_count}: checkpoint written; rerun with --resume to continue")
+    return RunResult(outdir, status, sim.step_count, result)
