@@ -182,7 +182,7 @@ def run_case(source: str | Path | Mapping | Case, outdir: str | Path | None = No
                     frames.write(s, sim.time, *sim.frame_data())
                 if cfg.checkpoint_every and s % cfg.checkpoint_every == 0:
                     save_checkpoint()
-                if stop.signum is not None:
+                if stop.signum is not None and sim.step_count < cfg.steps:
                     status = "interrupted"
                     break
         except UnstableSimulationError as exc:

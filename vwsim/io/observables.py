@@ -40,6 +40,7 @@ class ObservablesWriter:
 
     def write(self, row: dict) -> None:
         self._fh.write(",".join(_fmt(row[c]) for c in COLUMNS) + "\n")
+        self._fh.flush()  # visible to `tail -f` and `vwsim analyze` while the run goes on
         self.last_row = row
 
     def flush(self) -> None:
