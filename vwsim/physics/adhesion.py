@@ -1,0 +1,523 @@
+"""Particle-membrane adhesion (paper Eqs. 4-6): Morse energy with exact forces, three schemes.
+
+Units: lengths in simulation units L, energies in E; U is an adhesion energy per area (E/L^2).
+
+Energy
+------
+    E_adh = sum_i W(d_i) A_i                                            [E]
+    W(d)  = V(d) S(d),  V(d) = U (exp(-2 d/rho) - 2 exp(-d/rho))        [E/L^2]
+
+d_i is the signed distance of vesicle vertex i from the particle surface (negative inside),
+A_i = (1/3) sum of the areas of the faces around i (barycentric area). V has its minimum -U
+at d = 0, so a bound vertex lowers the energy: E_adh = +sum V A is negative when adhered.
+(The paper's Eq. 5 prints a minus sign, which with this V would make adhesion repulsive.)
+S is a C2 quintic switch: S = 1 for d <= r_s, S = 1 - 10 t^3 + 15 t^4 - 6 t^5 with
+t = (d - r_s) / (r_c - r_s) on [r_s, r_c], S = 0 for d >= r_c, so W, W' and W'' are
+continuous and the energy is conserved by velocity Verlet (a plain cutoff at r_c = 5 rho
+jumps by |V(r_c)| = 0.0134 U per unit vertex area). Default r_s = r_c / 2; W(0) = -U and W'(0) = 0 stay.
+
+Forces (exact gradient, the dA_i/dx term included):
+
+    dE/dx_k = sum_i W'(d_i) A_i grad_k d_i + sum_f (W_a + W_b + W_c)/3 grad_k a_f
+
+with a_f the area of face f = (a, b, c) and grad_a a_f = n_f x (x_c - x_b) / 2 (cyclic).
+grad_x d = (x - C)/d with C the closest particle point (vertex_to_surface), the bonded
+particle vertex X_j (vertex_to_vertex) or c + R (x - c)/|x - c| (analytic_sphere); at d = 0
+it is the feature's pseudonormal (the sphere's radial direction).
+The particle feels F_p = -dE/dc = sum_i W'(d_i) A_i grad d_i, the sum of the reactions
+F_p,i = -f_i to the distance forces f_i = -W'(d_i) A_i grad d_i, each applied at C_i, and the
+torque about its centre tau = sum_i (C_i - c) x F_p,i (Eq. 9); since x_i - C_i is parallel to
+F_p,i this equals sum_i (x_i - c) x F_p,i = -dE/d(theta) for a rotation by theta about each
+lab axis. The area terms sum to zero force and zero torque (areas are invariant under rigid
+motions), so sum_i F_i + F_p = 0 and sum_i x_i x F_i + c x F_p + tau = 0.
+
+Umbrella bias on the wrapping fraction chi = E_adh / (-U A_p) (A_p the particle area):
+E_umb = k/2 (chi - chi0)^2, whose gradient is k (chi - chi0) (-1/(U A_p)) grad E_adh: every
+adhesion force (vertex and particle, and the torque) is scaled by 1 - k (chi - chi0)/(U A_p).
+E_adh, and hence the factor, is known after the area pass and before any force is written, so
+one pass computes both.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vwsim._numba import jit
+from vwsim.errors import ConfigError
+from vwsim.geometry.closest_point import (_count_box_cells, _fill_box_cells, bin_boxes, bounding_sphere,
+                                          build_mesh_query, closed_mesh_areas, cutoff_signed_distances,
+                                          grid_geometry, nearest_point, vertex_pseudonormals)
+from vwsim.geometry.rotation import quat_to_matrix
+
+SCHEMES = ("vertex_to_surface", "vertex_to_vertex", "analytic_sphere")
+
+
+def default_cutoff(mean_edge_length: float, paper_cutoff: float = 0.05) -> float:
+    """r_c = max(paper_cutoff, 1.5 x mean vesicle edge length) (length).
+
+    A cutoff shorter than an edge leaves the next ring of vertices beyond reach and pins the
+    contact line; the paper's 0.05 is below the edge of a 2,562-vertex unit sphere (~0.07).
+    """
+    return max(float(paper_cutoff), 1.5 * float(mean_edge_length))
+
+
+# --- potential --------------------------------------------------------------------------------
+
+
+@jit
+def _switched_morse(d, U, rho, r_s, r_c):
+    """W(d) = V(d) S(d) and dW/dd (see the module docstring); (0, 0) for d >= r_c."""
+    if d >= r_c:
+        return 0.0, 0.0
+    e1 = math.exp(-d / rho)
+    v = U * (e1 * e1 - 2.0 * e1)
+    dv = U * (-2.0 * e1 * e1 + 2.0 * e1) / rho
+    if d <= r_s:
+        return v, dv
+    width = r_c - r_s
+    t = (d - r_s) / width
+    s = 1.0 - t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
+    ds = -30.0 * t * t * (1.0 - t) * (1.0 - t) / width
+    return v * s, dv * s + v * ds
+
+
+@jit
+def _switched_morse_many(d, U, rho, r_s, r_c, w, dw):
+    for n in range(d.shape[0]):
+        w[n], dw[n] = _switched_morse(d[n], U, rho, r_s, r_c)
+
+
+def adhesion_potential(d, U, rho, r_switch, r_cut):
+    """W(d) [E/L^2] and dW/dd [E/L^3] at the distances ``d`` (array), as used by the energy."""
+    d = np.ascontiguousarray(d, dtype=np.float64).ravel()
+    w, dw = np.empty_like(d), np.empty_like(d)
+    _switched_morse_many(d, float(U), float(rho), float(r_switch), float(r_cut), w, dw)
+    return w, dw
+
+
+# --- pipeline shared by the schemes ------------------------------------------------------------
+#
+# Each scheme kernel (1) culls the vesicle vertices that cannot be within r_c of the particle
+# (cheaply, in the lab frame), (2) finds, for the others, the signed distance d, the body-frame
+# point q the reaction acts at and a unit normal (the gradient at d = 0), (3) hands these to
+# _lab_contacts and _assemble. Loops call no helper that takes arrays: numba does not always
+# inline, and an out-of-line call costs reference counting on each array argument.
+
+
+@jit
+def _cull(x, centre, radius, dist, closest, near):
+    """near[:n] = vertices within ``radius`` of ``centre`` (lab); the others get dist = inf and
+    closest = NaN. Returns n."""
+    n = 0
+    r2 = radius * radius
+    for i in range(x.shape[0]):
+        if (x[i, 0] - centre[0]) ** 2 + (x[i, 1] - centre[1]) ** 2 + (x[i, 2] - centre[2]) ** 2 > r2:
+            dist[i] = np.inf
+            closest[i, 0] = closest[i, 1] = closest[i, 2] = np.nan
+        else:
+            near[n] = i
+            n += 1
+    return n
+
+
+@jit
+def _to_lab(p, c, R):
+    """c + R p for one body-frame point."""
+    out = np.empty(3)
+    for k in range(3):
+        out[k] = c[k] + R[k, 0] * p[0] + R[k, 1] * p[1] + R[k, 2] * p[2]
+    return out
+
+
+@jit
+def _to_body(x, near, n_near, c, R):
+    """Body-frame positions x_b = R^T (x - c) of the vertices near[:n_near]."""
+    body = np.empty((n_near, 3))
+    for m in range(n_near):
+        i = near[m]
+        dx, dy, dz = x[i, 0] - c[0], x[i, 1] - c[1], x[i, 2] - c[2]
+        body[m, 0] = R[0, 0] * dx + R[1, 0] * dy + R[2, 0] * dz
+        body[m, 1] = R[0, 1] * dx + R[1, 1] * dy + R[2, 1] * dz
+        body[m, 2] = R[0, 2] * dx + R[1, 2] * dy + R[2, 2] * dz
+    return body
+
+
+@jit
+def _lab_contacts(near, n_near, d_near, body, q_body, n_body, c, R, r_c, dist, closest):
+    """Scatter the near vertices' distances into ``dist`` and, for contacts (d < r_c), the lab
+    reaction point c + R q into ``closest`` (NaN otherwise). Returns (contacts, grad, n):
+    the contact vertices and grad_x d = R (x_b - q)/d (R n at d = 0), compact."""
+    contacts = np.empty(n_near, dtype=np.int64)
+    grad = np.empty((n_near, 3))
+    n = 0
+    for m in range(n_near):
+        i = near[m]
+        d = d_near[m]
+        dist[i] = d
+        if not d < r_c:
+            dist[i] = np.inf
+            closest[i, 0] = closest[i, 1] = closest[i, 2] = np.nan
+            continue
+        if d != 0.0:
+            gx = (body[m, 0] - q_body[m, 0]) / d
+            gy = (body[m, 1] - q_body[m, 1]) / d
+            gz = (body[m, 2] - q_body[m, 2]) / d
+        else:
+            gx, gy, gz = n_body[m, 0], n_body[m, 1], n_body[m, 2]
+        for k in range(3):
+            grad[n, k] = R[k, 0] * gx + R[k, 1] * gy + R[k, 2] * gz
+            closest[i, k] = c[k] + R[k, 0] * q_body[m, 0] + R[k, 1] * q_body[m, 1] + R[k, 2] * q_body[m, 2]
+        contacts[n] = i
+        n += 1
+    return contacts, grad, n
+
+
+@jit
+def _assemble(x, faces, dist, contacts, grad, n_contact, closest, c, U, rho, r_s, r_c, umb_k, umb_chi0, area_p,
+              forces):
+    """Energy and exact forces from the contacts (dist < r_c) and their grad_x d (compact).
+
+    closest[i] is where the reaction to vertex i acts (lab). Adds the vertex forces into
+    ``forces``; returns (E_adh, E_umb, F_p, tau).
+    """
+    nv = x.shape[0]
+    w = np.zeros(nv)
+    area = np.zeros(nv)
+    dw = np.empty(n_contact)
+    for n in range(n_contact):
+        w[contacts[n]], dw[n] = _switched_morse(dist[contacts[n]], U, rho, r_s, r_c)
+    # pass 1: barycentric areas of the contact vertices and the energy sum_f a_f/3 (W_a+W_b+W_c)
+    touched = np.empty(faces.shape[0], dtype=np.int64)
+    unit = np.empty((faces.shape[0], 3))  # unit normals of the touched faces, in order
+    n_touched = 0
+    energy = 0.0
+    for f in range(faces.shape[0]):
+        a, b, cc = faces[f, 0], faces[f, 1], faces[f, 2]
+        if not (0 <= a < nv and 0 <= b < nv and 0 <= cc < nv):
+            raise ValueError("faces index vertices out of range")
+        if dist[a] < r_c or dist[b] < r_c or dist[cc] < r_c:
+            ux, uy, uz = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1], x[b, 2] - x[a, 2]
+            vx, vy, vz = x[cc, 0] - x[a, 0], x[cc, 1] - x[a, 1], x[cc, 2] - x[a, 2]
+            nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+            twice = math.sqrt(nx * nx + ny * ny + nz * nz)
+            third = twice / 6.0
+            area[a] += third
+            area[b] += third
+            area[cc] += third
+            energy += third * (w[a] + w[b] + w[cc])
+            if twice > 0.0:  # a collapsed face has no area gradient: left out of pass 2
+                touched[n_touched] = f
+                unit[n_touched, 0], unit[n_touched, 1], unit[n_touched, 2] = nx / twice, ny / twice, nz / twice
+                n_touched += 1
+    chi = energy / (-U * area_p)
+    energy_umb = 0.5 * umb_k * (chi - umb_chi0) ** 2
+    scale = 1.0 - umb_k * (chi - umb_chi0) / (U * area_p)
+    # pass 2: -(W_a + W_b + W_c)/3 grad a_f with grad_a a_f = n_hat x (x_c - x_b) / 2 (cyclic);
+    # the three gradients sum to zero (a translation leaves the area unchanged)
+    for n in range(n_touched):
+        f = touched[n]
+        a, b, cc = faces[f, 0], faces[f, 1], faces[f, 2]
+        coef = -scale * (w[a] + w[b] + w[cc]) / 6.0
+        if coef == 0.0:
+            continue
+        nx, ny, nz = coef * unit[n, 0], coef * unit[n, 1], coef * unit[n, 2]
+        ex, ey, ez = x[cc, 0] - x[b, 0], x[cc, 1] - x[b, 1], x[cc, 2] - x[b, 2]  # opposite a
+        gax, gay, gaz = ny * ez - nz * ey, nz * ex - nx * ez, nx * ey - ny * ex
+        ex, ey, ez = x[a, 0] - x[cc, 0], x[a, 1] - x[cc, 1], x[a, 2] - x[cc, 2]  # opposite b
+        gbx, gby, gbz = ny * ez - nz * ey, nz * ex - nx * ez, nx * ey - ny * ex
+        forces[a, 0] += gax
+        forces[a, 1] += gay
+        forces[a, 2] += gaz
+        forces[b, 0] += gbx
+        forces[b, 1] += gby
+        forces[b, 2] += gbz
+        forces[cc, 0] -= gax + gbx
+        forces[cc, 1] -= gay + gby
+        forces[cc, 2] -= gaz + gbz
+    # distance term f_i = -scale W'(d_i) A_i grad d_i; the reaction -f_i acts at closest[i]
+    force_p = np.zeros(3)
+    torque = np.zeros(3)
+    for n in range(n_contact):
+        i = contacts[n]
+        g = -scale * dw[n] * area[i]
+        fx, fy, fz = g * grad[n, 0], g * grad[n, 1], g * grad[n, 2]
+        forces[i, 0] += fx
+        forces[i, 1] += fy
+        forces[i, 2] += fz
+        force_p[0] -= fx
+        force_p[1] -= fy
+        force_p[2] -= fz
+        rx, ry, rz = closest[i, 0] - c[0], closest[i, 1] - c[1], closest[i, 2] - c[2]
+        torque[0] -= ry * fz - rz * fy
+        torque[1] -= rz * fx - rx * fz
+        torque[2] -= rx * fy - ry * fx
+    return energy, energy_umb, force_p, torque
+
+
+@jit
+def _finish(x, faces, near, n_near, d_near, body, q_body, n_body, c, R, U, rho, r_s, r_c, umb_k, umb_chi0,
+            area_p, forces, dist, closest):
+    """_lab_contacts then _assemble; returns (E_adh, E_umb, n_contact, F_p, tau)."""
+    contacts, grad, n_contact = _lab_contacts(near, n_near, d_near, body, q_body, n_body, c, R, r_c, dist,
+                                              closest)
+    energy, energy_umb, force_p, torque = _assemble(x, faces, dist, contacts, grad, n_contact, closest, c, U,
+                                                    rho, r_s, r_c, umb_k, umb_chi0, area_p, forces)
+    return energy, energy_umb, n_contact, force_p, torque
+
+
+# --- the three schemes -------------------------------------------------------------------------
+
+
+@jit
+def _vertex_to_surface(x, faces, c, R, sphere_centre, sphere_radius, tri, tri_centre, tri_radius, normals, planes,
+                       near_origin, near_h, near_shape, near_start, near_items, near_side, origin, h, shape,
+                       start, items, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
+    """Signed closest-point distances to the particle mesh (queried in the body frame)."""
+    nv = x.shape[0]
+    lab_centre = _to_lab(sphere_centre, c, R)
+    near = np.empty(nv, dtype=np.int64)
+    n_near = _cull(x, lab_centre, sphere_radius + r_c, dist, closest, near)
+    body = _to_body(x, near, n_near, c, R)
+    d_near = np.empty(n_near)
+    q_body = np.empty((n_near, 3))
+    face = np.empty(n_near, dtype=np.int64)
+    feat = np.empty(n_near, dtype=np.int64)
+    cutoff_signed_distances(body, tri, tri_centre, tri_radius, normals, planes, near_origin, near_h, near_shape,
+                            near_start, near_items, near_side, origin, h, shape, start, items, r_c, d_near, q_body,
+                            face, feat)
+    n_body = np.zeros((n_near, 3))  # the feature pseudonormal, the gradient at d = 0
+    for m in range(n_near):
+        if d_near[m] == 0.0:
+            n_body[m, 0], n_body[m, 1], n_body[m, 2] = (normals[face[m], feat[m], 0], normals[face[m], feat[m], 1],
+                                                        normals[face[m], feat[m], 2])
+    return _finish(x, faces, near, n_near, d_near, body, q_body, n_body, c, R, U, rho, r_s, r_c, umb_k, umb_chi0,
+                   area_p, forces, dist, closest)
+
+
+@jit
+def _vertex_to_vertex(x, faces, c, R, sphere_centre, sphere_radius, pverts, pnormals, origin, h, shape, start,
+                      items, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
+    """Mutual-nearest vertex bonds (paper's Appendix), re-identified at every call.
+
+    Candidates are the vesicle vertices whose nearest particle vertex is within
+    D = max(r_c, the longest bond of a vertex inside); every bond with d < r_c is then the
+    same as over all vertices (see docs/adhesion.md).
+    """
+    nv = x.shape[0]
+    lab_centre = _to_lab(sphere_centre, c, R)
+    near = np.empty(nv, dtype=np.int64)
+    n_near = _cull(x, lab_centre, sphere_radius + r_c, dist, closest, near)
+    body = _to_body(x, near, n_near, c, R)
+    nearest = np.empty(n_near, dtype=np.int64)   # nearest particle vertex
+    bond = np.empty(n_near)                      # its distance
+    inside = np.zeros(n_near, dtype=np.bool_)
+    reach = r_c
+    for m in range(n_near):
+        r, j = nearest_point(body[m, 0], body[m, 1], body[m, 2], r_c, pverts, origin, h, shape, start, items)
+        if j < 0:  # nothing within r_c: only a vertex inside can still matter
+            r, j = nearest_point(body[m, 0], body[m, 1], body[m, 2], np.inf, pverts, origin, h, shape, start,
+                                 items)
+        nearest[m], bond[m] = j, r
+        inside[m] = (pnormals[j, 0] * (body[m, 0] - pverts[j, 0]) + pnormals[j, 1] * (body[m, 1] - pverts[j, 1])
+                     + pnormals[j, 2] * (body[m, 2] - pverts[j, 2])) < 0.0
+        if inside[m]:
+            reach = max(reach, r)
+    if reach > r_c:  # a vertex deeper inside than r_c: widen the candidates to its bond length
+        near = np.empty(nv, dtype=np.int64)
+        n_near = _cull(x, lab_centre, sphere_radius + reach, dist, closest, near)
+        body = _to_body(x, near, n_near, c, R)
+        nearest = np.empty(n_near, dtype=np.int64)
+        bond = np.empty(n_near)
+        inside = np.zeros(n_near, dtype=np.bool_)
+        for m in range(n_near):
+            r, j = nearest_point(body[m, 0], body[m, 1], body[m, 2], np.inf, pverts, origin, h, shape, start,
+                                 items)
+            nearest[m], bond[m] = j, r
+            inside[m] = (pnormals[j, 0] * (body[m, 0] - pverts[j, 0])
+                         + pnormals[j, 1] * (body[m, 1] - pverts[j, 1])
+                         + pnormals[j, 2] * (body[m, 2] - pverts[j, 2])) < 0.0
+    # reverse nearest (particle vertex -> candidate), among the candidates with bond <= reach,
+    # kept in increasing vesicle index so that ties go to the smaller index as in argmin
+    members = np.empty(n_near, dtype=np.int64)
+    n_s = 0
+    for m in range(n_near):
+        if bond[m] <= reach:
+            members[n_s] = m
+            n_s += 1
+    pts = np.empty((n_s, 3))
+    for n in range(n_s):
+        pts[n, 0], pts[n, 1], pts[n, 2] = body[members[n], 0], body[members[n], 1], body[members[n], 2]
+    s_start = np.zeros(start.shape[0], dtype=np.int64)
+    s_items = np.empty(_count_box_cells(pts, pts, origin, h, shape, s_start), dtype=np.int64)
+    _fill_box_cells(pts, pts, origin, h, shape, s_start, s_items)
+    reverse = np.full(pverts.shape[0], -2, dtype=np.int64)  # -2: not computed yet
+    d_near = np.full(n_near, np.inf)
+    q_body = np.empty((n_near, 3))
+    n_body = np.empty((n_near, 3))
+    for n in range(n_s):
+        m = members[n]
+        j = nearest[m]
+        if reverse[j] == -2:
+            reverse[j] = members[nearest_point(pverts[j, 0], pverts[j, 1], pverts[j, 2], np.inf, pts, origin, h,
+                                               shape, s_start, s_items)[1]]
+        if reverse[j] == m:  # a bond: d = sign((x - X_j) . n_j) |x - X_j|
+            d_near[m] = -bond[m] if inside[m] else bond[m]
+            q_body[m, 0], q_body[m, 1], q_body[m, 2] = pverts[j, 0], pverts[j, 1], pverts[j, 2]
+            n_body[m, 0], n_body[m, 1], n_body[m, 2] = pnormals[j, 0], pnormals[j, 1], pnormals[j, 2]
+    return _finish(x, faces, near, n_near, d_near, body, q_body, n_body, c, R, U, rho, r_s, r_c, umb_k, umb_chi0,
+                   area_p, forces, dist, closest)
+
+
+@jit
+def _analytic_sphere(x, faces, c, radius, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
+    """d = |x - c| - R for the ideal sphere; the reactions act on the sphere, along x - c, so
+    they pass through c (no torque)."""
+    nv = x.shape[0]
+    R = np.eye(3)  # the orientation does not matter: work in the lab axes centred at c
+    near = np.empty(nv, dtype=np.int64)
+    n_near = _cull(x, c, radius + r_c, dist, closest, near)
+    body = _to_body(x, near, n_near, c, R)
+    d_near = np.empty(n_near)
+    q_body = np.zeros((n_near, 3))
+    n_body = np.zeros((n_near, 3))
+    for m in range(n_near):
+        r = math.sqrt(body[m, 0] ** 2 + body[m, 1] ** 2 + body[m, 2] ** 2)
+        d_near[m] = r - radius
+        if r > 0.0:  # at the centre itself q = x, so grad d = (x - q)/d = 0 there
+            for k in range(3):
+                n_body[m, k] = body[m, k] / r
+                q_body[m, k] = radius * n_body[m, k]
+    return _finish(x, faces, near, n_near, d_near, body, q_body, n_body, c, R, U, rho, r_s, r_c, umb_k, umb_chi0,
+                   area_p, forces, dist, closest)
+
+
+# --- public model -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AdhesionResult:
+    """One adhesion pass. Energies in E, force in E/L, torque (about the particle centre) in E."""
+
+    energy: float               # E_adh
+    energy_umbrella: float      # k/2 (chi - chi0)^2 (0 without a bias)
+    wrapping_fraction: float    # chi = E_adh / (-U A_p)
+    contact_vertices: int       # vertices with d_i < r_c
+    force_on_particle: np.ndarray   # (3,) F_p = -dE/dc (umbrella included)
+    torque_on_particle: np.ndarray  # (3,) tau = sum (C_i - c) x F_p,i (umbrella included)
+
+
+def _positive(key, value):
+    value = float(value)
+    if not np.isfinite(value) or value <= 0.0:
+        raise ConfigError(key, f"must be a positive number, got {value!r}")
+    return value
+
+
+def _require(name, arr, shape, dtype):
+    if (not isinstance(arr, np.ndarray) or arr.shape != shape or arr.dtype != dtype
+            or not arr.flags.c_contiguous):
+        raise ValueError(f"{name} must be a C-contiguous {np.dtype(dtype).name} array of shape "
+                         f"{shape} (N: the vesicle vertex count)")
+
+
+class AdhesionModel:
+    """Adhesion between a vesicle mesh and one rigid particle, built once per particle.
+
+    Parameters
+    ----------
+    scheme : "vertex_to_surface" | "vertex_to_vertex" | "analytic_sphere"
+    U : adhesion strength (E/L^2), > 0.   rho : Morse range (L), > 0.
+    cutoff : r_c (L), > 0 (see :func:`default_cutoff`).
+    body_vertices, faces : the particle mesh in its body frame (closed, outward faces);
+        required by the mesh schemes, unused by ``analytic_sphere``.
+    radius : sphere radius (L), required by ``analytic_sphere`` (A_p = 4 pi R^2 there).
+    r_switch : where the switch starts, 0 <= r_s < r_c; default r_c / 2.
+    umbrella_k (E, >= 0), umbrella_chi0 : the optional bias k/2 (chi - chi0)^2 (plain
+        attributes: a sweep over chi0 may change them between calls).
+    cell_size : near-grid cell of the surface query (L); default see build_mesh_query.
+    """
+
+    def __init__(self, scheme, *, U, rho, cutoff, body_vertices=None, faces=None, radius=None,
+                 r_switch=None, umbrella_k=0.0, umbrella_chi0=0.5, cell_size=None):
+        if scheme not in SCHEMES:
+            raise ConfigError("adhesion.scheme", f"must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+        self.scheme = scheme
+        self.U = _positive("adhesion.U", U)
+        self.rho = _positive("adhesion.rho", rho)
+        self.cutoff = _positive("adhesion.cutoff", cutoff)
+        self.r_switch = 0.5 * self.cutoff if r_switch is None else float(r_switch)
+        if not 0.0 <= self.r_switch < self.cutoff:
+            raise ConfigError("adhesion.r_switch", f"must lie in [0, cutoff = {self.cutoff}), got {r_switch!r}")
+        self.umbrella_k = float(umbrella_k)
+        if not np.isfinite(self.umbrella_k) or self.umbrella_k < 0.0:
+            raise ConfigError("umbrella.k", f"must be a non-negative number, got {umbrella_k!r}")
+        self.umbrella_chi0 = float(umbrella_chi0)
+        if not np.isfinite(self.umbrella_chi0):
+            raise ConfigError("umbrella.chi0", f"must be a number, got {umbrella_chi0!r}")
+        if cell_size is not None:
+            cell_size = _positive("adhesion.cell_size", cell_size)
+        if scheme == "analytic_sphere":
+            if radius is None:
+                raise ConfigError("particle.radius", "analytic_sphere needs the sphere radius")
+            self.radius = _positive("particle.radius", radius)
+            self.particle_area = 4.0 * math.pi * self.radius ** 2
+            return
+        if body_vertices is None or faces is None:
+            raise ConfigError("particle.shape", f"{scheme} needs the particle mesh (body_vertices, faces)")
+        pverts = np.ascontiguousarray(body_vertices, dtype=np.float64)
+        pfaces = np.ascontiguousarray(faces, dtype=np.int64)
+        if pverts.ndim != 2 or pverts.shape[1] != 3 or pfaces.ndim != 2 or pfaces.shape[1] != 3:
+            raise ConfigError("particle.shape", "body_vertices must be (N, 3) and faces (F, 3)")
+        if scheme == "vertex_to_surface":
+            # build_mesh_query validates the mesh (closed, manifold, outward, no zero-area face)
+            self.surface = build_mesh_query(pverts, pfaces, self.cutoff, cell_size)
+            self.particle_area = self.surface.area
+            self.sphere_centre, self.sphere_radius = self.surface.sphere_centre, self.surface.sphere_radius
+        else:
+            self.particle_area = float(closed_mesh_areas(pverts, pfaces).sum())
+            self.sphere_centre, self.sphere_radius = bounding_sphere(pverts)
+            self.body_vertices = pverts
+            self.vertex_normals = vertex_pseudonormals(pverts, pfaces)
+            origin, h, shape = grid_geometry(pverts.min(axis=0), pverts.max(axis=0), self.cutoff)
+            self.vertex_grid = bin_boxes(pverts, pverts, origin, h, shape)
+
+    def energy_forces(self, vertices, faces, centre, quaternion, forces_out, distance_out=None,
+                      closest_out=None) -> AdhesionResult:
+        """E_adh (+ umbrella) and its exact forces, added into ``forces_out``.
+
+        vertices (Nv, 3) float64 and forces_out (Nv, 3) float64, C-contiguous (lab frame);
+        faces (F, 3) int64 of the vesicle; centre (3,) and unit quaternion [w, x, y, z] of the
+        particle. Optional per-vertex outputs: ``distance_out`` (Nv,) gets d_i for contacts
+        (d_i < r_c) and +inf elsewhere; ``closest_out`` (Nv, 3) the lab point where the
+        reaction acts (C_i, X_j or the sphere point), NaN for non-contacts.
+        """
+        x = vertices
+        nv = x.shape[0] if isinstance(x, np.ndarray) and x.ndim == 2 else -1
+        _require("vertices", x, (nv, 3), np.float64)
+        _require("forces_out", forces_out, (nv, 3), np.float64)
+        _require("faces", faces, (faces.shape[0] if isinstance(faces, np.ndarray) else -1, 3), np.int64)
+        dist = np.empty(nv) if distance_out is None else distance_out
+        closest = np.empty((nv, 3)) if closest_out is None else closest_out
+        _require("distance_out", dist, (nv,), np.float64)
+        _require("closest_out", closest, (nv, 3), np.float64)
+        c = np.ascontiguousarray(centre, dtype=np.float64)
+        q = np.ascontiguousarray(quaternion, dtype=np.float64)
+        if c.shape != (3,) or q.shape != (4,) or abs(float(q @ q) - 1.0) > 1e-6:
+            raise ValueError("centre must be (3,) and quaternion a unit (4,) [w, x, y, z]")
+        args = (self.U, self.rho, self.r_switch, self.cutoff, self.umbrella_k, self.umbrella_chi0,
+                self.particle_area, forces_out, dist, closest)
+        if self.scheme == "vertex_to_surface":
+            out = _vertex_to_surface(x, faces, c, quat_to_matrix(q), self.sphere_centre, self.sphere_radius,
+                                     *self.surface.kernel_args(), *args)
+        elif self.scheme == "vertex_to_vertex":
+            g = self.vertex_grid
+            out = _vertex_to_vertex(x, faces, c, quat_to_matrix(q), self.sphere_centre, self.sphere_radius,
+                                    self.body_vertices, self.vertex_normals, g.origin, g.cell_size, g.shape, g.start,
+                                    g.items, *args)
+        else:
+            out = _analytic_sphere(x, faces, c, self.radius, *args)
+        energy, energy_umb, n_contact, force_p, torque = out
+        return AdhesionResult(energy, energy_umb, energy / (-self.U * self.particle_area), int(n_contact),
+                              force_p, torque)
