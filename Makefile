@@ -16,7 +16,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 run: $(STAMP)
-	$(BIN)/vwsim mesh configs/quickstart.toml -o runs/quickstart-mesh
+	$(BIN)/vwsim run configs/quickstart.toml -o runs/quickstart
 
 validate: $(STAMP)
 	$(BIN)/python -m pytest -q -m validate

@@ -78,7 +78,8 @@ class Simulation:
 
     def __init__(self, case: Case, x, faces, particle_body, particle_faces, inertia, particle_mass,
                  center, quaternion, *, v=None, vc=None, Lb=None, q_initial=None, step=0,
-                 tether_bounds=None, cutoff=None, reference_areas=None, rng_state=None, flips_total=0):
+                 tether_bounds=None, cutoff=None, reference_areas=None, rng_state=None, flips_total=0,
+                 volume_target=None):
         self.case = case
         ves, par, mem = case.vesicle, case.particle, case.membrane
         self.dt = case.run.dt
@@ -92,7 +93,8 @@ class Simulation:
         self.m = ves.vertex_mass
         self.gamma = ves.gamma
         self.area_target = ves.area
-        self.volume_target = ves.volume_target
+        # a relaxed vesicle brings the rest-volume target its relaxation calibrated (vwsim.dynamics.relax)
+        self.volume_target = ves.volume_target if volume_target is None else float(volume_target)
         self.reference_areas = (uniform_reference_areas(ves.area, len(self.x)) if reference_areas is None
                                 else np.ascontiguousarray(reference_areas, dtype=np.float64))
         if tether_bounds is None:
@@ -101,7 +103,7 @@ class Simulation:
         self.tether_min, self.tether_max = map(float, tether_bounds)
         self.mean_edge0 = 0.5 * (self.tether_min / mem.tether_min + self.tether_max / mem.tether_max)
         self.membrane = membrane_model_for_case(case, self.topology, self.reference_areas,
-                                                (self.tether_min, self.tether_max))
+                                                (self.tether_min, self.tether_max), self.volume_target)
 
         # the rigid particle
         self.particle_body = np.ascontiguousarray(particle_body, dtype=np.float64)
@@ -162,7 +164,7 @@ class Simulation:
         """A fresh simulation from the case's built meshes (vwsim.geometry.build.CaseMeshes)."""
         return cls(case, meshes.vesicle_vertices, meshes.vesicle_faces, meshes.particle_body_vertices,
                    meshes.particle_faces, meshes.mass.principal_moments, meshes.mass.mass,
-                   meshes.center, meshes.quaternion)
+                   meshes.center, meshes.quaternion, volume_target=meshes.volume_target)
 
     def checkpoint_state(self) -> tuple[dict, dict]:
         """Everything needed to continue bit for bit: (arrays, attrs) for vwsim.io.checkpoint."""
@@ -171,7 +173,8 @@ class Simulation:
                   "vc": self.vc[0], "q": self.q, "Lb": self.Lb, "q_initial": self.q_initial,
                   "reference_areas": self.reference_areas}
         attrs = {"step": self.step_count, "particle_mass": self.mp, "tether_bounds": [self.tether_min, self.tether_max],
-                 "cutoff": self.cutoff, "rng_state": self.rng.bit_generator.state, "flips_total": self.flips_total,
+                 "cutoff": self.cutoff, "volume_target": self.volume_target,
+                 "rng_state": self.rng.bit_generator.state, "flips_total": self.flips_total,
                  "physics": _physics_signature(self.case)}
         return arrays, attrs
 
@@ -185,7 +188,7 @@ class Simulation:
                    vc=arrays["vc"], Lb=arrays["Lb"], q_initial=arrays["q_initial"], step=attrs["step"],
                    tether_bounds=attrs["tether_bounds"], cutoff=attrs["cutoff"],
                    reference_areas=arrays["reference_areas"], rng_state=attrs["rng_state"],
-                   flips_total=attrs["flips_total"])
+                   flips_total=attrs["flips_total"], volume_target=attrs["volume_target"])
 
     # ------------------------------------------------------------------ properties
 

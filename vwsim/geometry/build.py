@@ -32,25 +32,32 @@ def _key(payload: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
-def _cached(kind: str, payload: dict, build: Callable[[], tuple[np.ndarray, np.ndarray]]):
-    """Return (V, F) from the cache, or build, store atomically and return."""
+def _cached(kind: str, payload: dict, build: Callable[[], dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Return the arrays ``build()`` makes, from the cache if present, else built and stored atomically."""
     path = cache_dir() / f"{kind}-{_key(payload)}.npz"
     if path.is_file():
         try:
             with np.load(path) as data:
-                return np.ascontiguousarray(data["vertices"]), np.ascontiguousarray(data["faces"])
+                return {k: np.ascontiguousarray(data[k]) for k in data.files}
         except Exception:  # a truncated or foreign file: rebuild it
             pass
-    V, F = build()
+    arrays = build()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
         with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, vertices=V, faces=F)
+            np.savez(fh, **arrays)
         os.replace(tmp, path)
     except OSError:
         pass  # a read-only cache only costs time
-    return V, F
+    return arrays
+
+
+def _mesh(build: Callable[[], tuple[np.ndarray, np.ndarray]]) -> Callable[[], dict[str, np.ndarray]]:
+    def wrapped():
+        V, F = build()
+        return {"vertices": V, "faces": F}
+    return wrapped
 
 
 def _file_fingerprint(path: Path) -> str:
@@ -73,6 +80,7 @@ class CaseMeshes:
     center: np.ndarray
     quaternion: np.ndarray
     relaxed: bool
+    volume_target: float | None = None  # the rest-volume target the relaxation calibrated (None: the case's)
 
     def particle_lab_vertices(self) -> np.ndarray:
         from vwsim.geometry.rotation import quat_to_matrix
@@ -105,7 +113,8 @@ def build_vesicle_mesh(case: Case) -> tuple[np.ndarray, np.ndarray]:
         check_mesh(V, F, str(path))
         return V, F
     payload = {"v": __version__, "shape": ves.shape, "n": ves.vertices, "area": ves.area}
-    return _cached("vesicle", payload, lambda: build_vesicle(ves.shape, ves.vertices, ves.area))
+    m = _cached("vesicle", payload, _mesh(lambda: build_vesicle(ves.shape, ves.vertices, ves.area)))
+    return m["vertices"], m["faces"]
 
 
 def build_particle_mesh(case: Case) -> tuple[np.ndarray, np.ndarray]:
@@ -121,7 +130,8 @@ def build_particle_mesh(case: Case) -> tuple[np.ndarray, np.ndarray]:
         return V, F
     payload = {"v": __version__, "shape": par.shape, "n": par.vertices, "params": dict(par.params)}
     try:
-        return _cached("particle", payload, lambda: build_particle(par.shape, par.vertices, **par.params))
+        m = _cached("particle", payload, _mesh(lambda: build_particle(par.shape, par.vertices, **par.params)))
+        return m["vertices"], m["faces"]
     except ValueError as exc:
         raise ConfigError("particle", str(exc)) from None
 
@@ -141,12 +151,13 @@ def build_case_meshes(case: Case, progress: Callable[[str], None] | None = None)
 
     V, F = build_vesicle_mesh(case)
     relaxed = False
+    volume_target = None
     if needs_relaxation(case):
         from vwsim.dynamics.relax import relax_vesicle_cached
 
         if progress:
             progress(f"relaxing the vesicle to reduced volume {case.vesicle.reduced_volume:g} ...")
-        V, F = relax_vesicle_cached(case, V, F)
+        V, F, volume_target = relax_vesicle_cached(case, V, F)
         relaxed = True
 
     PV, PF = build_particle_mesh(case)
@@ -172,7 +183,7 @@ def build_case_meshes(case: Case, progress: Callable[[str], None] | None = None)
         key = "particle.site" if "site" in str(exc) else "particle.orientation"
         raise ConfigError(key, str(exc)) from None
     return CaseMeshes(V, F, body, np.ascontiguousarray(PF), mp_body, np.asarray(center, float),
-                      np.asarray(quaternion, float), relaxed)
+                      np.asarray(quaternion, float), relaxed, volume_target)
 
 
 def mesh_report(case: Case, m: CaseMeshes) -> str:
@@ -207,5 +218,7 @@ def mesh_report(case: Case, m: CaseMeshes) -> str:
     lines = ["  ".join(k.ljust(widths[k]) for k in keys)]
     lines += ["  ".join(str(r[k]).ljust(widths[k]) for k in keys) for r in rows]
     if m.relaxed:
-        lines.append(f"vesicle relaxed to its target reduced volume {case.vesicle.reduced_volume:g}")
+        lines.append(f"vesicle relaxed to its target reduced volume {case.vesicle.reduced_volume:g}"
+                     + (f" (volume penalty's rest target calibrated to V_t = {m.volume_target:.6g})"
+                        if m.volume_target is not None and case.vesicle.kappa_v > 0 else ""))
     return "\n".join(lines)

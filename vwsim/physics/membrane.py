@@ -65,9 +65,12 @@ class MembraneModel:
         return MembraneEnergies(float(e[0]), float(e[1]), float(e[2]), e_loc, e_teth, float(e[3]), float(e[4]))
 
 
-def membrane_model_for_case(case, topology: Topology, reference_areas, tether_bounds) -> MembraneModel:
+def membrane_model_for_case(case, topology: Topology, reference_areas, tether_bounds,
+                            volume_target: float | None = None) -> MembraneModel:
+    """The case's membrane terms; ``volume_target`` overrides the case's V_t (a calibrated rest volume)."""
     ves, mem = case.vesicle, case.membrane
     return MembraneModel(topology, kappa_b=ves.kappa_b, H0=ves.H0, kappa_a=ves.kappa_a, area_target=ves.area,
-                         kappa_v=ves.kappa_v, volume_target=ves.volume_target, k_local_area=mem.k_local_area,
+                         kappa_v=ves.kappa_v,
+                         volume_target=ves.volume_target if volume_target is None else volume_target, k_local_area=mem.k_local_area,
                          reference_areas=reference_areas, k_tether=mem.k_tether, tether_min=tether_bounds[0],
                          tether_max=tether_bounds[1])
