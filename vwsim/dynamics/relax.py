@@ -3,7 +3,8 @@
 Minimises the membrane energy of the case (vwsim.physics.membrane: bending, area and
 volume penalties, local area, tethers) with FIRE (Bitzek et al. 2006), with Delaunay edge
 flips every ``flip_every`` iterations, until the largest vertex force falls below
-``force_tol`` or ``max_iterations`` is reached. The result is cached on disk by a hash of
+``force_tol``, the energy stalls (relative change below 1e-9 over 1,000 iterations: flips
+keep a few vertices from settling exactly) or ``max_iterations`` is reached. The result is cached on disk by a hash of
 the starting mesh and every parameter the energy depends on, so a sweep relaxes each
 distinct vesicle once.
 
@@ -41,7 +42,7 @@ class RelaxResult:
     volume_target: float
 
 
-def relax_vesicle(case, V, F, *, force_tol: float = 1e-6, max_iterations: int = 60000,
+def relax_vesicle(case, V, F, *, force_tol: float = 1e-5, max_iterations: int = 20000,
                   dt_max: float = 0.05, flip_every: int = 50, volume_tol: float = 1e-3,
                   max_volume_rounds: int = 8) -> RelaxResult:
     """FIRE minimisation of the case's membrane energy from the mesh (V, F), with the
@@ -74,8 +75,14 @@ def _fire(model, x, topology, force_tol, max_iterations, dt_max, flip_every):
     e = model.add_forces(x, topology, forces)
     it = 0
     fmax = float(np.sqrt((forces**2).sum(axis=1).max()))
+    window_energy = e.total
     while it < max_iterations and fmax > force_tol:
         it += 1
+        if it % 1000 == 0:
+            # flips keep a few vertices from settling exactly: stop once the energy has stalled
+            if abs(window_energy - e.total) < 1e-9 * max(1.0, abs(e.total)):
+                break
+            window_energy = e.total
         # mix the velocity towards the force direction while the power is positive
         power = float(np.sum(forces * v))
         if power > 0:

@@ -38,7 +38,7 @@ def _cached(kind: str, payload: dict, build: Callable[[], dict[str, np.ndarray]]
     if path.is_file():
         try:
             with np.load(path) as data:
-                return {k: np.ascontiguousarray(data[k]) for k in data.files}
+                return {k: data[k].copy() for k in data.files}
         except Exception:  # a truncated or foreign file: rebuild it
             pass
     arrays = build()
