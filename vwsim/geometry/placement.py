@@ -32,6 +32,14 @@ import numpy as np
 
 from vwsim._numba import jit
 from vwsim.geometry.checks import FaceGrid, cell_range, triangle_triangle_distance, volume_centroid
+from vwsim.geometry.rotation import quat_from_matrix as quaternion_from_matrix
+from vwsim.geometry.rotation import quat_to_matrix
+
+
+def rotation_matrix(q) -> np.ndarray:
+    """R(q) of a quaternion [w, x, y, z] (normalised): lab = R @ body."""
+    return quat_to_matrix(np.asarray(q, dtype=np.float64))
+
 
 SITES = ("north_pole", "south_pole", "waist", "dimple")
 
@@ -56,38 +64,6 @@ sphere accepts every name (all give the same pose)."""
 def orientation_names(shape: str) -> tuple[str, ...]:
     """The orientation names valid for a particle shape (a file: only ``identity``)."""
     return tuple(BODY_DIRECTIONS.get(shape, {})) + ("identity",)
-
-
-# ---------------------------------------------------------------------------
-# rotations
-
-
-def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion [w, x, y, z] (w >= 0) of the proper rotation R (lab = R @ body)."""
-    m = np.asarray(R, dtype=np.float64)
-    tr = np.trace(m)
-    if tr > 0:
-        s = 2.0 * math.sqrt(1.0 + tr)
-        q = np.array([0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s])
-    else:
-        i = int(np.argmax(np.diag(m)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * math.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
-        q = np.empty(4)
-        q[0] = (m[k, j] - m[j, k]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (m[j, i] + m[i, j]) / s
-        q[1 + k] = (m[k, i] + m[i, k]) / s
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0 else -q
-
-
-def rotation_matrix(q) -> np.ndarray:
-    """R(q) of a quaternion [w, x, y, z] (normalised here): lab = R @ body."""
-    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def _unit(v) -> np.ndarray:
