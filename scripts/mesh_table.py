@@ -3,8 +3,8 @@
     .venv/bin/python scripts/mesh_table.py            # particles at 252/702/2802, vesicles
     .venv/bin/python scripts/mesh_table.py --quick    # 702 only, vesicles at 642/2562
 
-Columns: vertices, faces, mesh volume and area against the smooth solid's (where a
-closed form exists), smallest triangle angle, edge-length spread std/mean, build time.
+Columns: vertices, faces, mesh volume and area (particles: after the secant offset) against
+the smooth solid's (where a closed form exists), smallest triangle angle, edge-length spread std/mean, build time.
 """
 import math
 import sys

@@ -1,5 +1,6 @@
 """Particle meshes: every shape at its default and at the paper's 252/702/2802 vertices;
-closed and checked, vertex count met, volumes against independently computed references."""
+closed and checked, vertex count met, volumes against independently computed references
+(closed forms, quadrature, and manifold3d hulls of corner spheres for the rounded shapes)."""
 import math
 from functools import lru_cache
 
@@ -9,8 +10,8 @@ from scipy.integrate import quad
 
 from vwsim.geometry.checks import check_mesh, load_mesh, signed_volume
 from vwsim.geometry.particle import (DEFAULT_VERTICES, PARTICLE_DEFAULTS, build_particle, reference_area,
-                                     reference_volume)
-from vwsim.geometry.vesicle import surface_area
+                                     reference_volume, secant_offset)
+from vwsim.geometry.vesicle import icosphere, surface_area
 
 SHAPES = ["sphere", "cube", "rod", "rounded_cube", "bowl", "tetrahedron"]
 
@@ -84,16 +85,15 @@ def test_shape_builds_closed_uniform_and_with_the_right_volume(shape, n):
     assert V.dtype == np.float64 and F.dtype == np.int64 and V.flags.c_contiguous and F.flags.c_contiguous
     assert len(V) == (DEFAULT_VERTICES[shape] if n is None else n)
     check_mesh(V, F, shape)
-    # vertices on the smooth surface: the mesh is an inscribed polyhedron, its volume is a
-    # little low, by O(h^2) ~ 1/N (1% at ~700 vertices, 0.3% at 2802)
+    # an inscribed polyhedron would be low by O(h^2) ~ 10/N (2-3.5% at 252 vertices); the
+    # secant offset cancels that term, so every count is within 1% and well inside 2/N
     rel = signed_volume(V, F) / REFERENCE_VOLUME[shape] - 1
-    assert -10 / len(V) < rel < 0
-    if len(V) >= 2802:
-        assert abs(rel) < 0.01
+    assert abs(rel) < 0.01
+    assert abs(rel) < 2 / len(V)
     assert reference_volume(shape) == pytest.approx(REFERENCE_VOLUME[shape], rel=1e-9)
     if shape in REFERENCE_AREA:
         rel_area = surface_area(V, F) / REFERENCE_AREA[shape] - 1
-        assert -7 / len(V) < rel_area < 0
+        assert abs(rel_area) < 5 / len(V)
         assert reference_area(shape) == pytest.approx(REFERENCE_AREA[shape], rel=1e-12)
     angle, spread = min_angle_and_spread(V, F)
     assert angle > 30 and spread < 0.12
@@ -101,29 +101,102 @@ def test_shape_builds_closed_uniform_and_with_the_right_volume(shape, n):
 
 def test_sphere_uses_the_icosphere_at_icosphere_counts():
     V, F = particle("sphere", 642)
-    assert np.allclose(np.linalg.norm(V, axis=1), 0.3, rtol=1e-14)
+    assert np.array_equal(F, icosphere(642)[1])  # the subdivided icosahedron's connectivity
+    # directions kept (to the mesh normals' 1e-5 tilt); radii just outside R by the secant
+    # offset (a^2 / 8R ~ 0.3%)
+    r = np.linalg.norm(V, axis=1)
+    assert np.allclose(V / r[:, None], icosphere(642)[0], atol=1e-4)
+    assert np.all((r > 0.3) & (r < 0.3 * 1.004))
     V, F = particle("sphere", 602)
-    assert len(V) == 602 and np.allclose(np.linalg.norm(V, axis=1), 0.3, rtol=1e-14)
+    r = np.linalg.norm(V, axis=1)
+    assert len(V) == 602 and np.all((r > 0.3) & (r < 0.3 * 1.005))
+
+
+def test_secant_offset_from_local_geometry():
+    """On a sphere the offset is the triangles' mean gap (1/24) sum |e|^2 / R, with no
+    knowledge of the volume; flat regions are not moved; concave regions move inward."""
+    U, F = icosphere(642)
+    for R in (0.3, 2.0):
+        d = secant_offset(R * U, F, U)
+        A = np.linalg.norm(np.cross(U[F[:, 1]] - U[F[:, 0]], U[F[:, 2]] - U[F[:, 0]]), axis=1) / 2
+        e2 = sum(np.sum((U[F[:, k]] - U[F[:, (k + 1) % 3]]) ** 2, axis=1) for k in range(3))
+        expect = np.bincount(F.ravel(), np.repeat(A * R * e2 / 24, 3)) / np.bincount(F.ravel(), np.repeat(A, 3))
+        assert np.allclose(d, expect, rtol=1e-12)
+        # inscribed volume deficit ~ 3 d / R, which the offset cancels to O(h^4)
+        assert signed_volume(R * U, F) / (4 / 3 * math.pi * R**3) - 1 < -0.008
+        W = R * U + d[:, None] * U
+        assert abs(signed_volume(W, F) / (4 / 3 * math.pi * R**3) - 1) < 1e-4
+    assert np.allclose(secant_offset(R * U, F, -U), -secant_offset(R * U, F, U))  # inside-out: inward
+    V, F = particle("tetrahedron", 2802)
+    inradius = 0.6 / (2 * math.sqrt(6))
+    on_face = np.abs(V @ (-np.ones(3) / math.sqrt(3)) - inradius) < 1e-9
+    assert on_face.sum() > 100  # the flat face's interior vertices did not move
+
+
+def as_manifold(V, F):
+    import manifold3d
+
+    M = manifold3d.Manifold(manifold3d.Mesh64(vert_properties=V, tri_verts=F.astype(np.uint64)))
+    assert M.status() == manifold3d.Error.NoError
+    return M
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+@pytest.mark.parametrize("n", [252, 702, 2802])
+def test_manifold3d_accepts_the_meshes(shape, n):
+    V, F = particle(shape, n)
+    M = as_manifold(V, F)
+    assert M.genus() == 0 and M.num_vert() == n and M.num_tri() == len(F)
+    assert M.volume() == pytest.approx(signed_volume(V, F), rel=1e-9)
+    assert M.surface_area() == pytest.approx(surface_area(V, F), rel=1e-9)
+
+
+@pytest.mark.parametrize("shape, corners, r", [
+    ("rounded_cube", 0.1 * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]), 0.2),
+    ("tetrahedron", (0.6 - 2 * math.sqrt(6) * 0.05) / (2 * math.sqrt(2))
+     * np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]]), 0.05),
+])
+def test_rounded_shapes_against_manifold3d_hull_of_corner_spheres(shape, corners, r):
+    """K + B_r = convex hull of balls of radius r at K's corners, built independently by
+    manifold3d; its (inscribed, polygonal) volume converges to Steiner's from below."""
+    import manifold3d
+
+    hull = {}
+    for seg in (64, 256):
+        balls = [manifold3d.Manifold.sphere(r, seg).translate(tuple(c)) for c in corners]
+        hull[seg] = manifold3d.Manifold.batch_hull(balls)
+        assert hull[seg].status() == manifold3d.Error.NoError and hull[seg].genus() == 0
+    assert hull[64].volume() < hull[256].volume() < REFERENCE_VOLUME[shape]
+    assert hull[256].volume() == pytest.approx(REFERENCE_VOLUME[shape], rel=5e-4)
+    for n in (252, 702, 2802):
+        V, F = particle(shape, n)
+        assert signed_volume(V, F) == pytest.approx(hull[256].volume(), rel=0.01)
+        # the two solids nearly coincide: their symmetric difference is a small fraction
+        ours = as_manifold(V, F)
+        sym = (ours - hull[256]).volume() + (hull[256] - ours).volume()
+        assert sym < (0.02 if n == 252 else 0.01) * REFERENCE_VOLUME[shape]
 
 
 def test_body_frames_as_built():
+    # extents: the smooth solid's, plus at most the secant offset (< 0.5% of the size at 702)
     V, _ = particle("cube")
     assert np.allclose(V.max(axis=0), 0.2, rtol=1e-3)  # faces at +-R_p on x, y, z
     V, _ = particle("rod")
-    assert np.ptp(V[:, 2]) == pytest.approx(0.6, rel=2e-3) and np.ptp(V[:, 0]) == pytest.approx(0.3, rel=2e-3)
+    assert np.ptp(V[:, 2]) == pytest.approx(0.6, rel=4e-3) and np.ptp(V[:, 0]) == pytest.approx(0.3, rel=4e-3)
     V, _ = particle("bowl")
     r = np.hypot(V[:, 0], V[:, 1])
-    assert V[:, 2].max() == pytest.approx(0.24, rel=3e-3)
+    assert V[:, 2].max() == pytest.approx(0.24, rel=5e-3)
     assert V[r < 0.04, 2].min() == pytest.approx(0.03, abs=3e-3)  # bottom centre raised to -0.24 + 0.27
     assert V[:, 2].min() < -0.05  # the rim is the lowest part: concave face toward -z
-    assert np.ptp(V[:, 0]) == pytest.approx(0.66, rel=2e-3)
+    assert np.ptp(V[:, 0]) == pytest.approx(0.66, rel=4e-3)
 
 
 def test_rounded_cube_edge_readings():
     V, _ = particle("rounded_cube")
-    assert np.ptp(V, axis=0) == pytest.approx([0.6, 0.6, 0.6], rel=1e-3)  # overall edge 0.6
+    assert np.ptp(V, axis=0) == pytest.approx([0.6, 0.6, 0.6], rel=4e-3)  # overall edge 0.6 (+ offset)
     V, _ = particle("rounded_cube", 252, edge_is="inner")
-    assert np.ptp(V, axis=0) == pytest.approx([1.0, 1.0, 1.0], rel=1e-2)  # inner 0.6 + 2 r
+    # inner 0.6 + 2 r; at 252 vertices the offset of the rounded edges (a^2 / 8r) adds ~1%
+    assert np.ptp(V, axis=0) == pytest.approx([1.0, 1.0, 1.0], rel=2e-2)
     assert reference_volume("rounded_cube", edge_is="inner") == pytest.approx(
         0.6**3 + 6 * 0.36 * 0.2 + 3 * math.pi * 0.6 * 0.04 + 4 / 3 * math.pi * 0.008)
 
@@ -133,9 +206,13 @@ def test_tetrahedron_faces_are_flush_with_the_edge_06_tetrahedron():
     inradius = 0.6 / (2 * math.sqrt(6))
     for corner in ([1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]):
         face_normal = -np.asarray(corner) / math.sqrt(3)
-        assert (V @ face_normal).max() == pytest.approx(inradius, rel=1e-6)
+        height = V @ face_normal
+        # the flat face's vertices lie in the plane exactly (the secant offset is zero on
+        # flat parts); vertices on the rounded edges next to it are pushed out by their offset
+        assert np.sum(np.abs(height - inradius) < 1e-6 * inradius) > 100
+        assert height.max() == pytest.approx(inradius, rel=3e-3)
     # the corners are rounded: they stop 2 r = 0.1 short of the sharp corners
-    assert np.linalg.norm(V, axis=1).max() == pytest.approx(3 * inradius - 0.1, rel=1e-3)
+    assert np.linalg.norm(V, axis=1).max() == pytest.approx(3 * inradius - 0.1, rel=3e-3)
 
 
 @pytest.mark.parametrize("shape, params, message", [
