@@ -24,5 +24,8 @@ validate: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python scripts/bench.py
 
+reproduce: $(STAMP)
+	$(BIN)/python scripts/reproduce.py $(ARGS)
+
 clean:
 	rm -rf $(VENV) runs .pytest_cache
