@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2
 
 run: $(STAMP)
 	$(BIN)/vwsim run configs/quickstart.toml -o runs/quickstart
