@@ -1,6 +1,7 @@
 """Time one full adhesion pass (query + energy + exact forces) on a wrapped configuration.
 
     .venv/bin/python scripts/bench_adhesion.py [--repeat 500] [--schemes vertex_to_surface ...]
+                                               [--areas voronoi barycentric] [--no-scan]
 
 The vesicle is a 10,242-vertex icosphere of radius 1. The particle (centre (0, 0, 1)) is a
 642-vertex icosphere of radius 0.4 or a 728-vertex superellipsoid cube x^6 + y^6 + z^6 =
@@ -10,7 +11,9 @@ paper's R_p = 0.3 sphere and 0.2 cube hold only about 900 and 700). The cap is l
 particle: polar angle theta in [0, 45 deg] maps to the direction at 150 deg theta / 45 deg from
 the particle's south pole, on the smooth surface plus a random gap in [0, 0.3 r_c).
 r_c = default_cutoff(mean edge) = 0.057. Prints the median (and minimum) wall time of
-AdhesionModel.energy_forces per scheme (the kernels are serial), and the model build time.
+AdhesionModel.energy_forces per scheme and vertex area (the kernels are serial), called as the
+Simulation calls it (with the Topology's vertex-face CSR, "csr") and with the full face scan
+("scan"), and the model build time.
 The synthetic cap is not an equilibrium shape: its rim triangles are stretched across to the
 unwrapped vesicle and the cube mapping is not area preserving, so chi can exceed 1 here.
 """
@@ -20,6 +23,7 @@ import time
 import numpy as np
 import trimesh
 
+from vwsim.geometry.topology import build_topology
 from vwsim.physics.adhesion import AdhesionModel, default_cutoff
 
 SPHERE_RADIUS, CUBE_RADIUS = 0.4, 0.3
@@ -80,6 +84,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=500)
     parser.add_argument("--schemes", nargs="+", default=["vertex_to_surface", "vertex_to_vertex", "analytic_sphere"])
+    parser.add_argument("--areas", nargs="+", default=["voronoi", "barycentric"])
+    parser.add_argument("--no-scan", action="store_true", help="time only the CSR call")
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     sphere = trimesh.creation.icosphere(subdivisions=3, radius=SPHERE_RADIUS)
@@ -91,23 +97,28 @@ def main():
     print(f"r_c = {cutoff:.4f}")
     for shape, (pv, pf) in particles.items():
         x, faces, centre = wrapped_vesicle(shape, cutoff, rng)
+        topology = build_topology(faces, len(x))
+        csr = (topology.vf_ptr, topology.vf_idx)
         for scheme in args.schemes:
             if scheme == "analytic_sphere" and shape != "sphere":
                 continue
-            t0 = time.perf_counter()
-            model = AdhesionModel(scheme, U=1.0, rho=0.01, cutoff=cutoff, body_vertices=pv, faces=pf,
-                                  radius=SPHERE_RADIUS)
-            build = time.perf_counter() - t0
-            forces = np.zeros_like(x)
-            result = model.energy_forces(x, faces, centre, q, forces)  # compile or load, warm up
-            times = []
-            for _ in range(args.repeat):
+            for area in args.areas:
                 t0 = time.perf_counter()
-                model.energy_forces(x, faces, centre, q, forces)
-                times.append(time.perf_counter() - t0)
-            print(f"{shape:6s} Np={len(pv):4d} {scheme:18s}: median {1e3 * np.median(times):.3f} ms "
-                  f"(min {1e3 * np.min(times):.3f}), contacts={result.contact_vertices}, "
-                  f"chi={result.wrapping_fraction:.3f}, build {build:.2f} s")
+                model = AdhesionModel(scheme, U=1.0, rho=0.01, cutoff=cutoff, body_vertices=pv, faces=pf,
+                                      radius=SPHERE_RADIUS, area=area)
+                build = time.perf_counter() - t0
+                forces = np.zeros_like(x)
+                for how, vf in (("csr", csr), ("scan", None))[:1 if args.no_scan else 2]:
+                    result = model.energy_forces(x, faces, centre, q, forces, vertex_faces=vf)  # compile, warm up
+                    times = []
+                    for _ in range(args.repeat):
+                        t0 = time.perf_counter()
+                        model.energy_forces(x, faces, centre, q, forces, vertex_faces=vf)
+                        times.append(time.perf_counter() - t0)
+                    print(f"{shape:6s} Np={len(pv):4d} {scheme:18s} {area:11s} {how:4s}: median "
+                          f"{1e3 * np.median(times):.3f} ms (min {1e3 * np.min(times):.3f}), "
+                          f"contacts={result.contact_vertices}, chi={result.wrapping_fraction:.3f}, "
+                          f"build {build:.2f} s")
 
 if __name__ == "__main__":
     main()

@@ -4,7 +4,8 @@ Nothing here shares code with vwsim.physics.adhesion or vwsim.geometry.closest_p
 closest point is the minimum over every triangle of the plane projection (when it falls
 inside) and the clamped projections onto the three edges; inside/outside comes from the
 generalised winding number (solid angles, Van Oosterom & Strackee 1983), not from
-pseudonormals; vertex-to-vertex bonds follow the paper's Appendix over all vertex pairs.
+pseudonormals; vertex-to-vertex bonds follow the paper's Appendix over all vertex pairs; the
+vertex areas (Voronoi or barycentric) are summed corner by corner with no shared kernel.
 Meshes are in the lab frame here.
 """
 import numpy as np
@@ -89,6 +90,26 @@ def barycentric_areas(x, faces):
     return areas
 
 
+def voronoi_areas(x, faces):
+    """Circumcentric (signed Voronoi) areas: face by face, corner i of (i, j, k) gets
+    (|x_i - x_j|^2 cot(angle at k) + |x_i - x_k|^2 cot(angle at j)) / 8."""
+    areas = np.zeros(len(x))
+
+    def cot(at, p, q):
+        u, v = x[p] - x[at], x[q] - x[at]
+        return np.dot(u, v) / np.linalg.norm(np.cross(u, v))
+
+    for f in faces:
+        for n in range(3):
+            i, j, k = f[n], f[(n + 1) % 3], f[(n + 2) % 3]
+            areas[i] += (np.sum((x[i] - x[j]) ** 2) * cot(k, i, j) + np.sum((x[i] - x[k]) ** 2) * cot(j, k, i)) / 8
+    return areas
+
+
+def vertex_areas(x, faces, area):
+    return voronoi_areas(x, faces) if area == "voronoi" else barycentric_areas(x, faces)
+
+
 def switched_morse(d, U, rho, r_switch, r_cut):
     """U (exp(-2d/rho) - 2 exp(-d/rho)) times the quintic switch, zero from r_cut on."""
     d = np.asarray(d, float)
@@ -121,14 +142,14 @@ def mutual_nearest_bonds(x, particle_vertices):
             if nearest_vesicle[nearest_particle[i]] == i]
 
 
-def energy_vertex_to_surface(x, faces, particle_vertices, particle_faces, U, rho, r_switch, r_cut):
+def energy_vertex_to_surface(x, faces, particle_vertices, particle_faces, U, rho, r_switch, r_cut, area="voronoi"):
     d = signed_distances(x, particle_vertices, particle_faces)[0]
-    return float(np.sum(switched_morse(d, U, rho, r_switch, r_cut) * barycentric_areas(x, faces)))
+    return float(np.sum(switched_morse(d, U, rho, r_switch, r_cut) * vertex_areas(x, faces, area)))
 
 
-def energy_vertex_to_vertex(x, faces, particle_vertices, particle_faces, U, rho, r_switch, r_cut):
+def energy_vertex_to_vertex(x, faces, particle_vertices, particle_faces, U, rho, r_switch, r_cut, area="voronoi"):
     normals = vertex_pseudonormals(particle_vertices, particle_faces)
-    areas = barycentric_areas(x, faces)
+    areas = vertex_areas(x, faces, area)
     energy = 0.0
     for i, j in mutual_nearest_bonds(x, particle_vertices):
         r = x[i] - particle_vertices[j]
@@ -137,6 +158,6 @@ def energy_vertex_to_vertex(x, faces, particle_vertices, particle_faces, U, rho,
     return energy
 
 
-def energy_analytic_sphere(x, faces, centre, radius, U, rho, r_switch, r_cut):
+def energy_analytic_sphere(x, faces, centre, radius, U, rho, r_switch, r_cut, area="voronoi"):
     d = np.linalg.norm(x - centre, axis=1) - radius
-    return float(np.sum(switched_morse(d, U, rho, r_switch, r_cut) * barycentric_areas(x, faces)))
+    return float(np.sum(switched_morse(d, U, rho, r_switch, r_cut) * vertex_areas(x, faces, area)))

@@ -10,7 +10,9 @@ import naive_adhesion as naive
 from vwsim.errors import ConfigError, MeshError
 from vwsim.geometry.closest_point import build_mesh_query
 from vwsim.geometry.rotation import quat_from_axis_angle, quat_mul, quat_to_matrix
+from vwsim.geometry.topology import build_topology
 from vwsim.physics.adhesion import AdhesionModel, adhesion_potential, default_cutoff
+from vwsim.physics.local_area import vertex_areas
 
 U, RHO, CUTOFF = 1.0, 0.01, 0.05
 R_SWITCH = 0.5 * CUTOFF  # the default
@@ -53,6 +55,8 @@ def dimpled_sphere(radius=0.3, depth=0.2):
     V[top, 2] -= depth * np.cos(np.pi * np.hypot(V[top, 0], V[top, 1]) / (2 * radius))
     return V, F
 
+
+AREAS = ("voronoi", "barycentric")
 
 PARTICLES = {"box": box, "icosphere": icosphere, "l_prism": l_prism, "dimpled": dimpled_sphere}
 
@@ -140,15 +144,21 @@ def wrapped_vesicle(pverts, pfaces, rng, lo=-0.4 * CUTOFF, hi=1.2 * CUTOFF, sche
     raise AssertionError("could not place the vesicle away from feature switches")
 
 
-def evaluate(model, x, faces, c, q):
+def csr(faces, n):
+    """The vertex-face CSR the Simulation passes (vwsim.geometry.topology)."""
+    t = build_topology(faces, n)
+    return t.vf_ptr, t.vf_idx
+
+
+def evaluate(model, x, faces, c, q, vertex_faces=None):
     forces = np.zeros_like(x)
     dist, closest = np.empty(len(x)), np.empty((len(x), 3))
-    result = model.energy_forces(x, faces, c, q, forces, dist, closest)
+    result = model.energy_forces(x, faces, c, q, forces, dist, closest, vertex_faces=vertex_faces)
     return result, forces, dist, closest
 
 
-def total_energy(model, x, faces, c, q):
-    result = model.energy_forces(x, faces, c, q, np.zeros_like(x))
+def total_energy(model, x, faces, c, q, vertex_faces=None):
+    result = model.energy_forces(x, faces, c, q, np.zeros_like(x), vertex_faces=vertex_faces)
     return result.energy + result.energy_umbrella
 
 
@@ -190,18 +200,21 @@ def test_mesh_validation():
 # --- energy against the plain references -------------------------------------------------------
 
 
-def test_energy_matches_naive_for_all_schemes_including_deep_inside_vertices():
+@pytest.mark.parametrize("area", AREAS)
+def test_energy_matches_naive_for_all_schemes_including_deep_inside_vertices(area):
     rng = np.random.default_rng(2)
     V, F = box()
     x_body, faces = wrapped_vesicle(V, F, rng, lo=-0.6 * CUTOFF, hi=1.3 * CUTOFF)
     c, q = pose()
     V_lab = to_lab(V, c, q)
-    models = {scheme: AdhesionModel(scheme, U=U, rho=RHO, cutoff=CUTOFF, body_vertices=V, faces=F, radius=0.25)
+    models = {scheme: AdhesionModel(scheme, U=U, rho=RHO, cutoff=CUTOFF, body_vertices=V, faces=F, radius=0.25,
+                                    area=area)
               for scheme in ("vertex_to_surface", "vertex_to_vertex", "analytic_sphere")}
+    args = (U, RHO, R_SWITCH, CUTOFF, area)
     references = {
-        "vertex_to_surface": lambda x: naive.energy_vertex_to_surface(x, faces, V_lab, F, U, RHO, R_SWITCH, CUTOFF),
-        "vertex_to_vertex": lambda x: naive.energy_vertex_to_vertex(x, faces, V_lab, F, U, RHO, R_SWITCH, CUTOFF),
-        "analytic_sphere": lambda x: naive.energy_analytic_sphere(x, faces, c, 0.25, U, RHO, R_SWITCH, CUTOFF),
+        "vertex_to_surface": lambda x: naive.energy_vertex_to_surface(x, faces, V_lab, F, *args),
+        "vertex_to_vertex": lambda x: naive.energy_vertex_to_vertex(x, faces, V_lab, F, *args),
+        "analytic_sphere": lambda x: naive.energy_analytic_sphere(x, faces, c, 0.25, *args),
     }
     # deep inside (|d| > r_c), checked after the plain wrap (their huge repulsion would hide
     # the rest): the centre, and a vertex 0.07 below the particle vertex at the centre of the
@@ -217,6 +230,8 @@ def test_energy_matches_naive_for_all_schemes_including_deep_inside_vertices():
             result, _, dist, _ = evaluate(model, x, faces, c, q)
             assert result.energy == pytest.approx(references[scheme](x), rel=1e-12), scheme
             assert result.contact_vertices == int(np.sum(dist < CUTOFF)) > 20
+            with_csr = evaluate(model, x, faces, c, q, csr(faces, len(x)))[0]
+            assert with_csr.energy == pytest.approx(result.energy, rel=1e-12), scheme
     dist = {scheme: evaluate(model, x, faces, c, q)[2] for scheme, model in models.items()}
     assert dist["vertex_to_surface"][0] < -CUTOFF
     assert dist["vertex_to_surface"][1] == pytest.approx(-0.07, abs=1e-12)
@@ -240,8 +255,9 @@ CASES = {
 }
 
 
-def case(name, seed=3):
+def case(name, seed=3, area="voronoi"):
     scheme, particle, options = CASES[name]
+    options = dict(options, area=area)
     V, F = particle()
     rng = np.random.default_rng(seed)
     x_body, faces = wrapped_vesicle(V, F, rng, scheme="vertex" if scheme == "vertex_to_vertex" else "surface")
@@ -255,10 +271,12 @@ def case(name, seed=3):
     return model, to_lab(x_body, c, q), faces, c, q
 
 
+@pytest.mark.parametrize("area", AREAS)
 @pytest.mark.parametrize("name", list(CASES))
-def test_forces_are_the_exact_gradient(name):
-    model, x, faces, c, q = case(name)
-    result, forces, dist, _ = evaluate(model, x, faces, c, q)
+def test_forces_are_the_exact_gradient(name, area):
+    model, x, faces, c, q = case(name, area=area)
+    vf = csr(faces, len(x))  # as the Simulation calls it (the full face scan: test_face_csr_...)
+    result, forces, dist, _ = evaluate(model, x, faces, c, q, vf)
     assert result.contact_vertices > 20
     if CASES[name][2]:
         assert result.energy_umbrella > 0.0
@@ -270,16 +288,16 @@ def test_forces_are_the_exact_gradient(name):
             xp, xm = x.copy(), x.copy()
             xp[i, k] += H
             xm[i, k] -= H
-            fd[n, k] = -(total_energy(model, xp, faces, c, q) - total_energy(model, xm, faces, c, q)) / (2 * H)
+            fd[n, k] = -(total_energy(model, xp, faces, c, q, vf) - total_energy(model, xm, faces, c, q, vf)) / (2 * H)
     assert np.sum(dist[chosen] < CUTOFF) > 10
     assert np.abs(fd - forces[chosen]).max() < 1e-6 * np.abs(forces).max()
     # particle position: F_p = -dE/dc
-    fd_c = np.array([-(total_energy(model, x, faces, c + H * e, q) - total_energy(model, x, faces, c - H * e, q))
-                     / (2 * H) for e in np.eye(3)])
+    fd_c = np.array([-(total_energy(model, x, faces, c + H * e, q, vf)
+                       - total_energy(model, x, faces, c - H * e, q, vf)) / (2 * H) for e in np.eye(3)])
     assert np.linalg.norm(fd_c - result.force_on_particle) < 1e-6 * np.linalg.norm(result.force_on_particle)
     # particle rotation by eps about each lab axis: tau = -dE/d(eps)
-    fd_t = np.array([-(total_energy(model, x, faces, c, quat_mul(quat_from_axis_angle(e, H), q))
-                       - total_energy(model, x, faces, c, quat_mul(quat_from_axis_angle(e, -H), q))) / (2 * H)
+    fd_t = np.array([-(total_energy(model, x, faces, c, quat_mul(quat_from_axis_angle(e, H), q), vf)
+                       - total_energy(model, x, faces, c, quat_mul(quat_from_axis_angle(e, -H), q), vf)) / (2 * H)
                      for e in np.eye(3)])
     if CASES[name][0] == "analytic_sphere":  # the reactions pass through c
         assert np.linalg.norm(result.torque_on_particle) < 1e-12 * np.linalg.norm(result.force_on_particle)
@@ -307,11 +325,13 @@ def test_features_covered_by_the_finite_difference_cases():
     assert np.sum(in_corner & np.isclose(closest_body[:, 1], corner)) > 3
 
 
+@pytest.mark.parametrize("area", AREAS)
 @pytest.mark.parametrize("name", ["surface_box_umbrella", "vertex_box_umbrella", "sphere_umbrella"])
-def test_umbrella_rescales_every_adhesion_force(name):
-    model, x, faces, c, q = case(name)
+def test_umbrella_rescales_every_adhesion_force(name, area):
+    model, x, faces, c, q = case(name, area=area)
     V, F = CASES[name][1]()
-    plain = AdhesionModel(model.scheme, U=U, rho=RHO, cutoff=CUTOFF, body_vertices=V, faces=F, radius=0.3)
+    plain = AdhesionModel(model.scheme, U=U, rho=RHO, cutoff=CUTOFF, body_vertices=V, faces=F, radius=0.3,
+                          area=area)
     biased, f_biased, _, _ = evaluate(model, x, faces, c, q)
     base, f_base, _, _ = evaluate(plain, x, faces, c, q)
     chi = base.energy / (-U * plain.particle_area)
@@ -325,10 +345,11 @@ def test_umbrella_rescales_every_adhesion_force(name):
 # --- conservation laws ------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("area", AREAS)
 @pytest.mark.parametrize("name", ["surface_box", "surface_l_prism", "vertex_icosphere", "sphere"])
-def test_momentum_and_angular_momentum_balance(name):
-    model, x, faces, c, q = case(name, seed=4)
-    result, forces, _, _ = evaluate(model, x, faces, c, q)
+def test_momentum_and_angular_momentum_balance(name, area):
+    model, x, faces, c, q = case(name, seed=4, area=area)
+    result, forces, _, _ = evaluate(model, x, faces, c, q, csr(faces, len(x)))
     scale = np.abs(forces).sum()
     total = forces.sum(axis=0) + result.force_on_particle
     assert np.abs(total).max() < 1e-12 * scale
@@ -346,10 +367,76 @@ def test_torque_acts_at_the_closest_points():
                                rtol=1e-9, atol=1e-15)
     grad = (x[contact] - closest[contact]) / dist[contact, None]
     slope = adhesion_potential(dist[contact], U, RHO, R_SWITCH, CUTOFF)[1]
-    reaction = (slope * naive.barycentric_areas(x, faces)[contact])[:, None] * grad
+    reaction = (slope * naive.voronoi_areas(x, faces)[contact])[:, None] * grad
     np.testing.assert_allclose(reaction.sum(axis=0), result.force_on_particle, rtol=1e-9)
     for lever in (closest[contact] - c, x[contact] - c):
         np.testing.assert_allclose(np.cross(lever, reaction).sum(axis=0), result.torque_on_particle, rtol=1e-9)
+
+
+# --- the vertex area ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("area", AREAS)
+def test_adhesion_weights_the_local_constraints_vertex_area(area):
+    """E_adh = sum_i W(d_i) A_i with A_i exactly vwsim.physics.local_area.vertex_areas (the
+    area the local constraint holds), for the chosen definition."""
+    model, x, faces, c, q = case("surface_box", area=area)
+    result, _, dist, _ = evaluate(model, x, faces, c, q)
+    contact = dist < CUTOFF
+    w = adhesion_potential(dist[contact], U, RHO, R_SWITCH, CUTOFF)[0]
+    assert result.energy == pytest.approx(float(w @ vertex_areas(x, faces, area)[contact]), rel=1e-12)
+    other = vertex_areas(x, faces, "barycentric" if area == "voronoi" else "voronoi")[contact]
+    assert abs(float(w @ other) / result.energy - 1.0) > 1e-3  # the two definitions differ here
+
+
+def test_voronoi_adhesion_energy_is_continuous_through_an_edge_flip():
+    """A cocircular quad over the box's top face, tilted so its vertices sit at different
+    distances: both diagonals give the same Voronoi cells, hence the same E_adh; with the
+    barycentric area the energy jumps when the edge flips."""
+    V, F = box()
+    angles = np.radians([10.0, 80.0, 190.0, 250.0])
+    r = 0.1
+    quad = np.stack([r * np.cos(angles), r * np.sin(angles), np.zeros(4)], axis=1)
+    tilt = quat_to_matrix(quat_from_axis_angle([1.0, 0.3, 0.0], 0.15))
+    x = np.ascontiguousarray(quad @ tilt.T + [0.0, 0.0, 0.25 + 0.02])  # the top face is z = 0.25
+    diagonals = (np.array([[0, 1, 2], [0, 2, 3]]), np.array([[0, 1, 3], [1, 2, 3]]))
+    c, q = np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])
+    energies = {}
+    for area in AREAS:
+        model = AdhesionModel("vertex_to_surface", U=U, rho=RHO, cutoff=CUTOFF, body_vertices=V, faces=F,
+                              area=area)
+        results = [evaluate(model, x, f, c, q)[0] for f in diagonals]
+        assert all(res.contact_vertices == 4 for res in results)
+        energies[area] = [res.energy for res in results]
+    d = evaluate(model, x, diagonals[0], c, q)[2]
+    assert np.ptp(d) > 0.01  # the weights differ from vertex to vertex
+    assert energies["voronoi"][0] == pytest.approx(energies["voronoi"][1], rel=1e-12)
+    assert abs(energies["barycentric"][0] / energies["barycentric"][1] - 1.0) > 0.05
+
+
+@pytest.mark.parametrize("area", AREAS)
+@pytest.mark.parametrize("name", ["surface_box_umbrella", "vertex_icosphere", "sphere"])
+def test_face_csr_and_full_face_scan_agree(name, area):
+    """vertex_faces (the Topology CSR) only restricts which faces the area pass visits."""
+    model, x, faces, c, q = case(name, area=area)
+    scan, f_scan, d_scan, _ = evaluate(model, x, faces, c, q)
+    fast, f_fast, d_fast, _ = evaluate(model, x, faces, c, q, csr(faces, len(x)))
+    assert fast.energy == pytest.approx(scan.energy, rel=1e-13)
+    assert fast.energy_umbrella == pytest.approx(scan.energy_umbrella, rel=1e-10, abs=1e-15)
+    np.testing.assert_array_equal(d_fast, d_scan)
+    np.testing.assert_allclose(f_fast, f_scan, rtol=0, atol=1e-12 * np.abs(f_scan).max())
+    np.testing.assert_allclose(fast.force_on_particle, scan.force_on_particle, rtol=1e-12)
+
+
+def test_face_csr_is_checked():
+    model, x, faces, c, q = case("sphere")
+    ptr, idx = csr(faces, len(x))
+    with pytest.raises(ValueError, match="vertex_faces"):
+        evaluate(model, x, faces, c, q, (ptr[:-1], idx))
+    with pytest.raises(ValueError, match="CSR"):
+        evaluate(model, x, faces, c, q, (ptr, idx[:-1]))
+    with pytest.raises(ValueError, match="does not touch"):
+        evaluate(model, x, faces, c, q, (ptr, np.roll(idx, 1)))
 
 
 # --- accuracy: refinement towards the ideal sphere -------------------------------------------------
@@ -456,6 +543,7 @@ def test_default_cutoff_follows_the_mesh():
     ({"umbrella_k": -1.0}, "umbrella.k"),
     ({"scheme": "analytic_sphere", "radius": None}, "particle.radius"),
     ({"body_vertices": None}, "particle.shape"),
+    ({"area": "mixed"}, "adhesion.area"),
 ])
 def test_bad_parameters_name_their_key(kwargs, key):
     V, F = icosphere(1)

@@ -8,7 +8,10 @@ Energy
     W(d)  = V(d) S(d),  V(d) = U (exp(-2 d/rho) - 2 exp(-d/rho))        [E/L^2]
 
 d_i is the signed distance of vesicle vertex i from the particle surface (negative inside),
-A_i = (1/3) sum of the areas of the faces around i (barycentric area). V has its minimum -U
+A_i the vertex area: by default (area="voronoi") the circumcentric dual area
+A_i = 1/8 sum_j (cot alpha_ij + cot beta_ij) |x_i - x_j|^2, the area the local area
+constraint holds (vwsim.physics.local_area), continuous through Delaunay edge flips; or
+(area="barycentric") 1/3 of the areas of the faces around i. V has its minimum -U
 at d = 0, so a bound vertex lowers the energy: E_adh = +sum V A is negative when adhered.
 (The paper's Eq. 5 prints a minus sign, which with this V would make adhesion repulsive.)
 S is a C2 quintic switch: S = 1 for d <= r_s, S = 1 - 10 t^3 + 15 t^4 - 6 t^5 with
@@ -18,9 +21,11 @@ jumps by |V(r_c)| = 0.0134 U per unit vertex area). Default r_s = r_c / 2; W(0) 
 
 Forces (exact gradient, the dA_i/dx term included):
 
-    dE/dx_k = sum_i W'(d_i) A_i grad_k d_i + sum_f (W_a + W_b + W_c)/3 grad_k a_f
+    dE/dx_k = sum_i W'(d_i) A_i grad_k d_i + sum_i W(d_i) grad_k A_i
 
-with a_f the area of face f = (a, b, c) and grad_a a_f = n_f x (x_c - x_b) / 2 (cyclic).
+The second term is local_area's _add_weighted_area_forces with the weights W(d_i) (the same
+kernel that differentiates E_loc), over the faces with a contact corner only: A_i of a
+contact needs exactly its own faces, and a face with no contact corner has zero weight.
 grad_x d = (x - C)/d with C the closest particle point (vertex_to_surface), the bonded
 particle vertex X_j (vertex_to_vertex) or c + R (x - c)/|x - c| (analytic_sphere); at d = 0
 it is the feature's pseudonormal (the sphere's radial direction).
@@ -50,8 +55,10 @@ from vwsim.geometry.closest_point import (_count_box_cells, _fill_box_cells, bin
                                           build_mesh_query, closed_mesh_areas, cutoff_signed_distances,
                                           grid_geometry, nearest_point, vertex_pseudonormals)
 from vwsim.geometry.rotation import quat_to_matrix
+from vwsim.physics.local_area import AREAS, _add_weighted_area_forces, _vertex_areas
 
 SCHEMES = ("vertex_to_surface", "vertex_to_vertex", "analytic_sphere")
+_NO_CSR = np.empty(0, dtype=np.int64)  # vertex_faces not given: the area pass scans every face
 
 
 def default_cutoff(mean_edge_length: float, paper_cutoff: float = 0.05) -> float:
@@ -175,67 +182,87 @@ def _lab_contacts(near, n_near, d_near, body, q_body, n_body, c, R, r_c, dist, c
 
 
 @jit
-def _assemble(x, faces, dist, contacts, grad, n_contact, closest, c, U, rho, r_s, r_c, umb_k, umb_chi0, area_p,
-              forces):
-    """Energy and exact forces from the contacts (dist < r_c) and their grad_x d (compact).
+def _touched_faces(faces, dist, r_c, contacts, n_contact, vf_ptr, vf_idx):
+    """The faces with a contact corner (dist < r_c), as a compact (n, 3) copy of their rows.
 
-    closest[i] is where the reaction to vertex i acts (lab). Adds the vertex forces into
-    ``forces``; returns (E_adh, E_umb, F_p, tau).
+    With the vertex-face CSR (vf_ptr, vf_idx) only the faces around the contacts are visited
+    (each taken once, by a mark per face; the vertex that first listed a face must be one of
+    its corners); with an empty vf_ptr every face is scanned.
     """
-    nv = x.shape[0]
-    w = np.zeros(nv)
-    area = np.zeros(nv)
-    dw = np.empty(n_contact)
-    for n in range(n_contact):
-        w[contacts[n]], dw[n] = _switched_morse(dist[contacts[n]], U, rho, r_s, r_c)
-    # pass 1: barycentric areas of the contact vertices and the energy sum_f a_f/3 (W_a+W_b+W_c)
-    touched = np.empty(faces.shape[0], dtype=np.int64)
-    unit = np.empty((faces.shape[0], 3))  # unit normals of the touched faces, in order
-    n_touched = 0
-    energy = 0.0
-    for f in range(faces.shape[0]):
+    nv = dist.shape[0]
+    nf = faces.shape[0]
+    if vf_ptr.shape[0] == 0:
+        picked = np.empty(nf, dtype=np.int64)
+        n = 0
+        for f in range(nf):
+            a, b, cc = faces[f, 0], faces[f, 1], faces[f, 2]
+            if not (0 <= a < nv and 0 <= b < nv and 0 <= cc < nv):
+                raise ValueError("faces index vertices out of range")
+            if dist[a] < r_c or dist[b] < r_c or dist[cc] < r_c:
+                picked[n] = f
+                n += 1
+    else:
+        bound = 0
+        for m in range(n_contact):
+            bound += vf_ptr[contacts[m] + 1] - vf_ptr[contacts[m]]
+        picked = np.empty(bound, dtype=np.int64)
+        mark = np.zeros(nf, dtype=np.uint8)
+        n = 0
+        for m in range(n_contact):
+            i = contacts[m]
+            for p in range(vf_ptr[i], vf_ptr[i + 1]):
+                f = vf_idx[p]
+                if not 0 <= f < nf:
+                    raise ValueError("vertex_faces index faces out of range")
+                if mark[f] == 0:
+                    if faces[f, 0] != i and faces[f, 1] != i and faces[f, 2] != i:
+                        raise ValueError("vertex_faces lists a face that does not touch the vertex")
+                    mark[f] = 1
+                    picked[n] = f
+                    n += 1
+    out = np.empty((n, 3), dtype=np.int64)
+    for m in range(n):
+        f = picked[m]
         a, b, cc = faces[f, 0], faces[f, 1], faces[f, 2]
         if not (0 <= a < nv and 0 <= b < nv and 0 <= cc < nv):
             raise ValueError("faces index vertices out of range")
-        if dist[a] < r_c or dist[b] < r_c or dist[cc] < r_c:
-            ux, uy, uz = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1], x[b, 2] - x[a, 2]
-            vx, vy, vz = x[cc, 0] - x[a, 0], x[cc, 1] - x[a, 1], x[cc, 2] - x[a, 2]
-            nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
-            twice = math.sqrt(nx * nx + ny * ny + nz * nz)
-            third = twice / 6.0
-            area[a] += third
-            area[b] += third
-            area[cc] += third
-            energy += third * (w[a] + w[b] + w[cc])
-            if twice > 0.0:  # a collapsed face has no area gradient: left out of pass 2
-                touched[n_touched] = f
-                unit[n_touched, 0], unit[n_touched, 1], unit[n_touched, 2] = nx / twice, ny / twice, nz / twice
-                n_touched += 1
+        out[m, 0], out[m, 1], out[m, 2] = a, b, cc
+    return out
+
+
+@jit
+def _assemble(x, faces, vf_ptr, vf_idx, voronoi, dist, contacts, grad, n_contact, closest, c, U, rho, r_s, r_c,
+              umb_k, umb_chi0, area_p, forces):
+    """Energy and exact forces from the contacts (dist < r_c) and their grad_x d (compact).
+
+    A_i is the circumcentric (Voronoi) vertex area if ``voronoi``, else the barycentric one,
+    both computed, with their exact gradient, by vwsim.physics.local_area's kernels over the
+    faces that touch a contact (A_i of a contact needs exactly those; a face with no contact
+    corner carries zero weight). closest[i] is where the reaction to vertex i acts (lab). Adds
+    the vertex forces into ``forces``; returns (E_adh, E_umb, F_p, tau).
+    """
+    nv = x.shape[0]
+    w = np.zeros(nv)  # W(d_i) at the contacts, 0 elsewhere: the weights of sum_i w_i A_i
+    dw = np.empty(n_contact)
+    for n in range(n_contact):
+        w[contacts[n]], dw[n] = _switched_morse(dist[contacts[n]], U, rho, r_s, r_c)
+    # pass 1: the areas A_i of the contacts (complete: all their faces are touched) and E_adh
+    touched = _touched_faces(faces, dist, r_c, contacts, n_contact, vf_ptr, vf_idx)
+    area = np.empty(nv)
+    frames = np.empty((touched.shape[0], 7))
+    _vertex_areas(x, touched, voronoi, area, frames)
+    energy = 0.0
+    for n in range(n_contact):
+        energy += w[contacts[n]] * area[contacts[n]]
     chi = energy / (-U * area_p)
     energy_umb = 0.5 * umb_k * (chi - umb_chi0) ** 2
     scale = 1.0 - umb_k * (chi - umb_chi0) / (U * area_p)
-    # pass 2: -(W_a + W_b + W_c)/3 grad a_f with grad_a a_f = n_hat x (x_c - x_b) / 2 (cyclic);
-    # the three gradients sum to zero (a translation leaves the area unchanged)
-    for n in range(n_touched):
-        f = touched[n]
-        a, b, cc = faces[f, 0], faces[f, 1], faces[f, 2]
-        coef = -scale * (w[a] + w[b] + w[cc]) / 6.0
-        if coef == 0.0:
-            continue
-        nx, ny, nz = coef * unit[n, 0], coef * unit[n, 1], coef * unit[n, 2]
-        ex, ey, ez = x[cc, 0] - x[b, 0], x[cc, 1] - x[b, 1], x[cc, 2] - x[b, 2]  # opposite a
-        gax, gay, gaz = ny * ez - nz * ey, nz * ex - nx * ez, nx * ey - ny * ex
-        ex, ey, ez = x[a, 0] - x[cc, 0], x[a, 1] - x[cc, 1], x[a, 2] - x[cc, 2]  # opposite b
-        gbx, gby, gbz = ny * ez - nz * ey, nz * ex - nx * ez, nx * ey - ny * ex
-        forces[a, 0] += gax
-        forces[a, 1] += gay
-        forces[a, 2] += gaz
-        forces[b, 0] += gbx
-        forces[b, 1] += gby
-        forces[b, 2] += gbz
-        forces[cc, 0] -= gax + gbx
-        forces[cc, 1] -= gay + gby
-        forces[cc, 2] -= gaz + gbz
+    # pass 2: -scale sum_i W_i grad A_i (the area term); translations and rotations leave the
+    # areas unchanged, so it adds no net force or torque
+    if scale != 1.0:
+        for n in range(n_contact):
+            w[contacts[n]] *= scale
+    _add_weighted_area_forces(x, touched, frames, w, voronoi, forces)
     # distance term f_i = -scale W'(d_i) A_i grad d_i; the reaction -f_i acts at closest[i]
     force_p = np.zeros(3)
     torque = np.zeros(3)
@@ -257,13 +284,14 @@ def _assemble(x, faces, dist, contacts, grad, n_contact, closest, c, U, rho, r_s
 
 
 @jit
-def _finish(x, faces, near, n_near, d_near, body, q_body, n_body, c, R, U, rho, r_s, r_c, umb_k, umb_chi0,
-            area_p, forces, dist, closest):
+def _finish(x, faces, vf_ptr, vf_idx, voronoi, near, n_near, d_near, body, q_body, n_body, c, R, U, rho, r_s,
+            r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
     """_lab_contacts then _assemble; returns (E_adh, E_umb, n_contact, F_p, tau)."""
     contacts, grad, n_contact = _lab_contacts(near, n_near, d_near, body, q_body, n_body, c, R, r_c, dist,
                                               closest)
-    energy, energy_umb, force_p, torque = _assemble(x, faces, dist, contacts, grad, n_contact, closest, c, U,
-                                                    rho, r_s, r_c, umb_k, umb_chi0, area_p, forces)
+    energy, energy_umb, force_p, torque = _assemble(x, faces, vf_ptr, vf_idx, voronoi, dist, contacts, grad,
+                                                    n_contact, closest, c, U, rho, r_s, r_c, umb_k, umb_chi0,
+                                                    area_p, forces)
     return energy, energy_umb, n_contact, force_p, torque
 
 
@@ -271,9 +299,9 @@ def _finish(x, faces, near, n_near, d_near, body, q_body, n_body, c, R, U, rho, 
 
 
 @jit
-def _vertex_to_surface(x, faces, c, R, sphere_centre, sphere_radius, tri, tri_centre, tri_radius, normals, planes,
-                       near_origin, near_h, near_shape, near_start, near_items, near_side, origin, h, shape,
-                       start, items, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
+def _vertex_to_surface(x, faces, vf_ptr, vf_idx, voronoi, c, R, sphere_centre, sphere_radius, tri, tri_centre,
+                       tri_radius, normals, planes, near_origin, near_h, near_shape, near_start, near_items,
+                       near_side, origin, h, shape, start, items, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
     """Signed closest-point distances to the particle mesh (queried in the body frame)."""
     nv = x.shape[0]
     lab_centre = _to_lab(sphere_centre, c, R)
@@ -292,13 +320,13 @@ def _vertex_to_surface(x, faces, c, R, sphere_centre, sphere_radius, tri, tri_ce
         if d_near[m] == 0.0:
             n_body[m, 0], n_body[m, 1], n_body[m, 2] = (normals[face[m], feat[m], 0], normals[face[m], feat[m], 1],
                                                         normals[face[m], feat[m], 2])
-    return _finish(x, faces, near, n_near, d_near, body, q_body, n_body, c, R, U, rho, r_s, r_c, umb_k, umb_chi0,
-                   area_p, forces, dist, closest)
+    return _finish(x, faces, vf_ptr, vf_idx, voronoi, near, n_near, d_near, body, q_body, n_body, c, R, U, rho,
+                   r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest)
 
 
 @jit
-def _vertex_to_vertex(x, faces, c, R, sphere_centre, sphere_radius, pverts, pnormals, origin, h, shape, start,
-                      items, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
+def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, c, R, sphere_centre, sphere_radius, pverts, pnormals,
+                      origin, h, shape, start, items, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
     """Mutual-nearest vertex bonds (paper's Appendix), re-identified at every call.
 
     Candidates are the vesicle vertices whose nearest particle vertex is within
@@ -366,12 +394,13 @@ def _vertex_to_vertex(x, faces, c, R, sphere_centre, sphere_radius, pverts, pnor
             d_near[m] = -bond[m] if inside[m] else bond[m]
             q_body[m, 0], q_body[m, 1], q_body[m, 2] = pverts[j, 0], pverts[j, 1], pverts[j, 2]
             n_body[m, 0], n_body[m, 1], n_body[m, 2] = pnormals[j, 0], pnormals[j, 1], pnormals[j, 2]
-    return _finish(x, faces, near, n_near, d_near, body, q_body, n_body, c, R, U, rho, r_s, r_c, umb_k, umb_chi0,
-                   area_p, forces, dist, closest)
+    return _finish(x, faces, vf_ptr, vf_idx, voronoi, near, n_near, d_near, body, q_body, n_body, c, R, U, rho,
+                   r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest)
 
 
 @jit
-def _analytic_sphere(x, faces, c, radius, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
+def _analytic_sphere(x, faces, vf_ptr, vf_idx, voronoi, c, radius, U, rho, r_s, r_c, umb_k, umb_chi0, area_p,
+                     forces, dist, closest):
     """d = |x - c| - R for the ideal sphere; the reactions act on the sphere, along x - c, so
     they pass through c (no torque)."""
     nv = x.shape[0]
@@ -389,8 +418,8 @@ def _analytic_sphere(x, faces, c, radius, U, rho, r_s, r_c, umb_k, umb_chi0, are
             for k in range(3):
                 n_body[m, k] = body[m, k] / r
                 q_body[m, k] = radius * n_body[m, k]
-    return _finish(x, faces, near, n_near, d_near, body, q_body, n_body, c, R, U, rho, r_s, r_c, umb_k, umb_chi0,
-                   area_p, forces, dist, closest)
+    return _finish(x, faces, vf_ptr, vf_idx, voronoi, near, n_near, d_near, body, q_body, n_body, c, R, U, rho,
+                   r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest)
 
 
 # --- public model -----------------------------------------------------------------------------
@@ -437,13 +466,20 @@ class AdhesionModel:
     umbrella_k (E, >= 0), umbrella_chi0 : the optional bias k/2 (chi - chi0)^2 (plain
         attributes: a sweep over chi0 may change them between calls).
     cell_size : near-grid cell of the surface query (L); default see build_mesh_query.
+    area : the vertex area A_i, "voronoi" (default: the circumcentric dual area, the one the
+        local area constraint uses, continuous through edge flips) or "barycentric" (1/3 of
+        the incident face areas).
     """
 
     def __init__(self, scheme, *, U, rho, cutoff, body_vertices=None, faces=None, radius=None,
-                 r_switch=None, umbrella_k=0.0, umbrella_chi0=0.5, cell_size=None):
+                 r_switch=None, umbrella_k=0.0, umbrella_chi0=0.5, cell_size=None, area="voronoi"):
         if scheme not in SCHEMES:
             raise ConfigError("adhesion.scheme", f"must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+        if area not in AREAS:
+            raise ConfigError("adhesion.area", f"must be one of {', '.join(AREAS)}, got {area!r}")
         self.scheme = scheme
+        self.area = area
+        self._voronoi = area == "voronoi"
         self.U = _positive("adhesion.U", U)
         self.rho = _positive("adhesion.rho", rho)
         self.cutoff = _positive("adhesion.cutoff", cutoff)
@@ -484,7 +520,7 @@ class AdhesionModel:
             self.vertex_grid = bin_boxes(pverts, pverts, origin, h, shape)
 
     def energy_forces(self, vertices, faces, centre, quaternion, forces_out, distance_out=None,
-                      closest_out=None) -> AdhesionResult:
+                      closest_out=None, vertex_faces=None) -> AdhesionResult:
         """E_adh (+ umbrella) and its exact forces, added into ``forces_out``.
 
         vertices (Nv, 3) float64 and forces_out (Nv, 3) float64, C-contiguous (lab frame);
@@ -492,6 +528,12 @@ class AdhesionModel:
         particle. Optional per-vertex outputs: ``distance_out`` (Nv,) gets d_i for contacts
         (d_i < r_c) and +inf elsewhere; ``closest_out`` (Nv, 3) the lab point where the
         reaction acts (C_i, X_j or the sphere point), NaN for non-contacts.
+
+        ``vertex_faces`` = (vf_ptr, vf_idx), the CSR of the faces around each vertex of
+        ``faces`` (int64, as in vwsim.geometry.topology.Topology), lets the area pass visit
+        only the faces around the contacts instead of scanning all F faces; it must belong to
+        ``faces`` (a face listed under a vertex it does not touch raises ValueError; a face
+        left out of the CSR would go unnoticed).
         """
         x = vertices
         nv = x.shape[0] if isinstance(x, np.ndarray) and x.ndim == 2 else -1
@@ -506,18 +548,28 @@ class AdhesionModel:
         q = np.ascontiguousarray(quaternion, dtype=np.float64)
         if c.shape != (3,) or q.shape != (4,) or abs(float(q @ q) - 1.0) > 1e-6:
             raise ValueError("centre must be (3,) and quaternion a unit (4,) [w, x, y, z]")
+        if vertex_faces is None:
+            vf_ptr = vf_idx = _NO_CSR
+        else:
+            vf_ptr, vf_idx = vertex_faces
+            _require("vertex_faces[0]", vf_ptr, (nv + 1,), np.int64)
+            _require("vertex_faces[1]", vf_idx, (vf_idx.shape[0] if isinstance(vf_idx, np.ndarray) else -1,),
+                     np.int64)
+            if vf_ptr[0] != 0 or vf_ptr[nv] != vf_idx.shape[0]:
+                raise ValueError("vertex_faces is not a CSR: vf_ptr must run from 0 to len(vf_idx)")
+        mesh = (x, faces, vf_ptr, vf_idx, self._voronoi)
         args = (self.U, self.rho, self.r_switch, self.cutoff, self.umbrella_k, self.umbrella_chi0,
                 self.particle_area, forces_out, dist, closest)
         if self.scheme == "vertex_to_surface":
-            out = _vertex_to_surface(x, faces, c, quat_to_matrix(q), self.sphere_centre, self.sphere_radius,
+            out = _vertex_to_surface(*mesh, c, quat_to_matrix(q), self.sphere_centre, self.sphere_radius,
                                      *self.surface.kernel_args(), *args)
         elif self.scheme == "vertex_to_vertex":
             g = self.vertex_grid
-            out = _vertex_to_vertex(x, faces, c, quat_to_matrix(q), self.sphere_centre, self.sphere_radius,
+            out = _vertex_to_vertex(*mesh, c, quat_to_matrix(q), self.sphere_centre, self.sphere_radius,
                                     self.body_vertices, self.vertex_normals, g.origin, g.cell_size, g.shape, g.start,
                                     g.items, *args)
         else:
-            out = _analytic_sphere(x, faces, c, self.radius, *args)
+            out = _analytic_sphere(*mesh, c, self.radius, *args)
         energy, energy_umb, n_contact, force_p, torque = out
         return AdhesionResult(energy, energy_umb, energy / (-self.U * self.particle_area), int(n_contact),
                               force_p, torque)
