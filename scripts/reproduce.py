@@ -126,6 +126,11 @@ def vwsim(*args: str, capture: bool = False, check: bool = True) -> subprocess.C
     return res
 
 
+OWN_DRIVERS = {"fig4": "scripts/figure4.py"}
+"""Figures with a driver of their own (Figure 4: umbrella windows started from prepared wrapped
+meshes, whose relative paths a derived quick sweep would break): run those scripts directly."""
+
+
 def figure_entries() -> dict[str, dict]:
     """The known figures plus any other sweep/case file in configs/paper (e.g. configs/paper/fig4/)."""
     entries = {}
@@ -137,7 +142,7 @@ def figure_entries() -> dict[str, dict]:
     for path in sorted(CONFIGS.rglob("*.toml")):
         rel = path.relative_to(CONFIGS)
         name = rel.parts[0] if len(rel.parts) > 1 else path.stem
-        if name in FIGURES:
+        if name in FIGURES or name in OWN_DRIVERS:
             continue
         e = entries.setdefault(name, {"title": f"{name} (configs/paper/{rel.parts[0]})",
                                       "claim": "see docs/reproduce.md", "files": []})
