@@ -101,18 +101,35 @@ def _reps(fn, block_s: float) -> int:
     return max(1, int(block_s / max(time.perf_counter() - t0, 1e-7)))
 
 
-def _block(fn, reps: int, cpu: bool = False):
-    """Median wall time of ``reps`` calls, and with ``cpu`` also the median thread CPU time."""
+_OVERHEAD = None
+
+
+def _raw_block(fn, reps: int) -> tuple[float, float]:
     ts, cs = [], []
     for _ in range(reps):
-        if cpu:
-            c0 = time.thread_time()
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         fn()
-        ts.append(time.perf_counter() - t0)
-        if cpu:
-            cs.append(time.thread_time() - c0)
-    return (statistics.median(ts), statistics.median(cs)) if cpu else statistics.median(ts)
+        t1 = time.perf_counter()
+        c1 = time.thread_time()
+        ts.append(t1 - t0)
+        cs.append(c1 - c0)
+    return statistics.median(ts), statistics.median(cs)
+
+
+def _overhead() -> tuple[float, float]:
+    """(wall, CPU) seconds that timing an empty call reads (mostly the clock calls themselves)."""
+    global _OVERHEAD
+    if _OVERHEAD is None:
+        _OVERHEAD = _raw_block(lambda: None, 20000)
+    return _OVERHEAD
+
+
+def _block(fn, reps: int) -> tuple[float, float]:
+    """Median (wall, thread CPU) seconds of ``reps`` calls, less the timers' own overhead."""
+    w, c = _raw_block(fn, reps)
+    ow, oc = _overhead()
+    return max(w - ow, 0.0), max(c - oc, 0.0)
 
 
 def _stat(meds: list[float], per_call: int) -> Stat:
@@ -120,16 +137,11 @@ def _stat(meds: list[float], per_call: int) -> Stat:
     return Stat(statistics.median(meds) * s, min(meds) * s, max(meds) * s)
 
 
-def time_calls(fn, *, block_s: float = 0.12, blocks: int = 7, per_call: int = 1, cpu: bool = False) -> Stat:
-    """Time ``fn()`` (which does ``per_call`` units of work) in ``blocks`` blocks of ~block_s
-    (``cpu``: in thread CPU time)."""
+def time_calls(fn, *, block_s: float = 0.12, blocks: int = 7, per_call: int = 1, wall: bool = False) -> Stat:
+    """Time ``fn()`` (``per_call`` units of work) in ``blocks`` blocks of ~block_s: thread CPU time,
+    or wall time with ``wall`` (for work that waits, like fsync)."""
     reps = _reps(fn, block_s)
-    return _stat([_block(fn, reps, cpu=True)[1] if cpu else _block(fn, reps) for _ in range(blocks)], per_call)
-
-
-CPU_ITEMS = ("step_v2s", "step_v2v", "compute_forces", "add_forces")
-"""Items also timed in thread CPU time: calls long enough that the OS often preempts them for
-another job's time slice on this shared machine (a fixed ~4 ms each), which CPU time leaves out."""
+    return _stat([_block(fn, reps)[0 if wall else 1] for _ in range(blocks)], per_call)
 
 
 def advance_fn(sim):
@@ -142,7 +154,10 @@ def time_group(items: dict, *, blocks: int = 7, block_s: float = 0.12) -> tuple[
     """Time several things in interleaved rounds, so that each round sees the same machine load.
 
     items: name -> fn (one unit per call) or (fn, per_call, reps) with reps fixed (e.g. 1 for
-    an advance block). Returns ({name: Stat}, {name: [ms per unit per round]}).
+    an advance block). Returns ({name: CPU Stat, name_wall: wall Stat}, {name: [CPU ms per unit
+    per round]}). Thread CPU time is the measure: on this shared machine the OS preempts a call for
+    other jobs' time slices (~4 ms each), or shares the core for long stretches; CPU time leaves
+    that out, wall time shows what the machine delivered.
     """
     plan = {}
     for name, it in items.items():
@@ -154,19 +169,15 @@ def time_group(items: dict, *, blocks: int = 7, block_s: float = 0.12) -> tuple[
             reps = _reps(fn, block_s)
         plan[name] = (fn, per_call, reps)
     raw = {name: [] for name in plan}
-    raw_cpu = {name: [] for name in plan if name in CPU_ITEMS}
+    raw_wall = {name: [] for name in plan}
     for _ in range(blocks):
         for name, (fn, per_call, reps) in plan.items():
-            if name in raw_cpu:
-                w, c = _block(fn, reps, cpu=True)
-                raw[name].append(w)
-                raw_cpu[name].append(c)
-            else:
-                raw[name].append(_block(fn, reps))
+            w, c = _block(fn, reps)
+            raw[name].append(c)
+            raw_wall[name].append(w)
     stats = {name: _stat(raw[name], plan[name][1]) for name in plan}
-    stats.update({name + "_cpu": _stat(raw_cpu[name], plan[name][1]) for name in raw_cpu})
+    stats.update({name + "_wall": _stat(raw_wall[name], plan[name][1]) for name in plan})
     per_round = {name: [1e3 * v / plan[name][1] for v in raw[name]] for name in plan}
-    per_round.update({name + "_cpu": [1e3 * v / plan[name][1] for v in raw_cpu[name]] for name in raw_cpu})
     return stats, per_round
 
 
@@ -360,7 +371,7 @@ def bench_size(nv: int, nps: list[int], log) -> dict:
         stats, rounds = time_group(items)
         row.update({k: stats[k] for k in ("adh_v2s", "adh_v2v")})
         for k in ("step_v2s", "step_v2v"):  # CPU time: the step's cost; wall: what this shared machine gave
-            row[k], row[k + "_wall"] = stats[k + "_cpu"], stats[k]
+            row[k], row[k + "_wall"] = stats[k], stats[k + "_wall"]
         row["adh_query_v2s"] = stats.get("adh_query_v2s")
         row["contacts_after"] = sim.contacts
         row["bonds_v2v_after"] = v2v.contacts
@@ -392,30 +403,30 @@ def finish_parts(sim, stats, rounds, log) -> dict:
     p = {k: stats[k] for k in ("fused", "local_area", "la_areas", "la_forces", "tethers", "integration", "guard",
                                "flips")}
     for k in ("add_forces", "compute_forces"):
-        p[k], p[k + "_wall"] = stats[k + "_cpu"], stats[k]
+        p[k], p[k + "_wall"] = stats[k], stats[k + "_wall"]
     p["flip_every"] = flip_every
     p["flip_call"] = p["flips"].scaled(flip_every)
     with tempfile.TemporaryDirectory(prefix="vwsim-bench-") as tmp:
         fns, obs = output_fns(sim, Path(tmp))
-        p["observables_call"] = time_calls(fns["observables"], blocks=5, cpu=True)
-        p["frame_call"] = time_calls(fns["frame"], blocks=3, block_s=0.3, cpu=True)
-        p["frame_raw_call"] = time_calls(raw_frame_fn(sim, Path(tmp)), blocks=3, block_s=0.3, cpu=True)
-        p["checkpoint_call"] = time_calls(fns["checkpoint"], blocks=3, block_s=0.3)
+        p["observables_call"] = time_calls(fns["observables"], blocks=5)
+        p["frame_call"] = time_calls(fns["frame"], blocks=3, block_s=0.3)
+        p["frame_raw_call"] = time_calls(raw_frame_fn(sim, Path(tmp)), blocks=3, block_s=0.3)
+        p["checkpoint_call"] = time_calls(fns["checkpoint"], blocks=3, block_s=0.3, wall=True)
         obs.close()
         p["frame_kb"] = sum(f.stat().st_size for f in (Path(tmp) / "frames").glob("*.vtu")) / 1024
         p["frame_raw_kb"] = sum(f.stat().st_size for f in Path(tmp).glob("raw_*.vtu")) / 1024
     p["observables"] = p["observables_call"].scaled(1.0 / cfg.log_every)
     p["frame"] = p["frame_call"].scaled(1.0 / cfg.frame_every)
     p["checkpoint"] = p["checkpoint_call"].scaled(1.0 / cfg.checkpoint_every)
-    step = stats["step_v2s_cpu"]
-    p["step"], p["step_wall"] = step, stats["step_v2s"]
+    step = stats["step_v2s"]
+    p["step"], p["step_wall"] = step, stats["step_v2s_wall"]
     out_med = p["observables"].med + p["frame"].med + p["checkpoint"].med
     p["output_ms"] = out_med
     p["step_with_output"] = Stat(step.med + out_med, step.lo + out_med, step.hi + out_med)
     p["kernel_sum"] = sum(stats[k].med for k in KERNEL_PARTS)
     # residual per round (the parts and the step of one round ran under the same load)
-    resid = [rounds["step_v2s_cpu"][b] - sum(rounds[k][b] for k in KERNEL_PARTS)
-             for b in range(len(rounds["step_v2s_cpu"]))]
+    resid = [rounds["step_v2s"][b] - sum(rounds[k][b] for k in KERNEL_PARTS)
+             for b in range(len(rounds["step_v2s"]))]
     p["python_overhead"] = Stat(statistics.median(resid), min(resid), max(resid))
     p["working_set_mb"] = working_set_mb(sim)
     log(f"  Nv={sim.n_vertices:>6} parts: fused {p['fused'].med:.3f}, local area {p['local_area'].med:.3f}, "
@@ -888,12 +899,15 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
         "interval, so one flip sweep per call, as in a run), ~0.4 s of calls per block; the parts are the "
         "same kernels called on the same state, ~0.12 s of calls per block. All items of one size run "
         "interleaved, block by block, so each round sees the same load.")
-    add("- **CPU time and wall time.** With the load above 2, the OS regularly preempts this process for "
-        "another job's time slice (about 4 ms each, seen as single calls of any kernel taking ~4 ms "
-        "longer). Short calls dodge it (the median call is kept), but a 20-step `advance` call cannot. The "
-        "whole step (and the two force totals) is therefore reported in thread CPU time, its cost on this "
-        "machine, and in wall time, what this shared machine delivered during the run; the verdicts use "
-        "CPU time. On an idle machine the two agree.")
+    add("- **Thread CPU time.** With the load above 2, the OS preempts this process for other jobs' time "
+        "slices (about 4 ms each) or shares its core with them for long stretches, so wall-clock times "
+        "measure the neighbours as much as vwsim (during this run the whole step at 10,242 took "
+        + (f"{res['sizes'][10242]['parts']['step_wall'].fmt()} ms of wall time against "
+           f"{res['sizes'][10242]['parts']['step'].fmt()} ms of CPU time" if 10242 in res["sizes"] else "more wall "
+           "than CPU time") + "). Every figure here is therefore the calling thread's CPU time "
+        "(`time.thread_time`, the timer's own ~0.6 us subtracted; the kernels are single-threaded), except "
+        "the checkpoint (wall: it waits on fsync) and the columns marked wall. Contention for the shared L3 "
+        "cache and memory still shows in CPU time; the noise probe and the ranges tell how much.")
     add("")
     add("## The case")
     add("")
@@ -924,8 +938,10 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
             w40 = S[40962]["parts"]["step_with_output"].med
             ratio = w40 / w
             ww = S[40962]["parts"]["step_wall"].med / p10["step_wall"].med
+            s40, s10 = S[40962]["parts"]["step_with_output"], p10["step_with_output"]
             add(f"| linear in Nv: the 40,962 step at most 4.5x the 10,242 one | {w40:.3f} / {w:.3f} ms = "
-                f"{ratio:.2f}x (wall: {ww:.2f}x) | {verdict(ratio, TARGETS['scaling'], 'x')} |")
+                f"{ratio:.2f}x (from the block ranges {s40.lo / s10.hi:.2f}x to {s40.hi / s10.lo:.2f}x; wall: "
+                f"{ww:.2f}x) | {verdict(ratio, TARGETS['scaling'], 'x')} |")
         else:
             add("| linear in Nv: the 40,962 step at most 4.5x the 10,242 one | not run (--quick) | - |")
         share = r10["adh_v2s"].med / r10["step_v2s"].med
@@ -1123,6 +1139,17 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
     if t10:
         fused, loc, teth = p10["fused"].med, p10["local_area"].med, p10["tethers"].med
         po = p10["python_overhead"]
+        cand0 = res.get("candidates") or {}
+        renum_txt = "not measured in this run"
+        if cand0:
+            parts_txt = []
+            for n in sorted(cand0):
+                c = cand0[n]["stats"]
+                parts_txt.append(
+                    f"fused kernel {100 * (1 - c['fused|renumbered'].med / c['fused|original'].med):.0f}% and local "
+                    f"area {100 * (1 - c['local_area|renumbered'].med / c['local_area|original'].med):.0f}% "
+                    f"faster at {fmt_int(n)}")
+            renum_txt = "measured below: " + ", ".join(parts_txt)
         add(f"**The whole step at 10,242 ({w:.2f} ms against 1.0 ms).** The step is a sequence of serial "
             f"kernels, each a pass or two over the mesh: the fused bending+area+volume kernel alone takes "
             f"{fused:.2f} ms, more than the whole target; the Voronoi local-area kernel {loc:.2f} ms "
@@ -1147,9 +1174,9 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
             f"normal and cotangents that the fused kernel already forms in its face passes, and streams a "
             f"(F, 7) scratch array; folding it into the fused kernel could save up to its {loc:.2f} ms (its "
             f"vertex-area pass alone, {p10['la_areas'].med:.2f} ms, repeats the fused kernel's first face "
-            f"pass; not measured); (c) renumbering the mesh for locality (measured below: about 10% of the "
-            f"two big kernels at 10,242, 16-21% at 40,962); (d) a faster bending kernel. Even (b)-(d) "
-            f"together leave the single-threaded step above 1.0 ms.")
+            f"pass; not measured); (c) renumbering the mesh for locality ({renum_txt}); (d) a faster bending "
+            f"kernel. Without the local-area kernel at all the step would still take "
+            f"{p10['step'].med - loc:.2f} ms, so (b)-(d) alone do not reach 1.0 ms on one thread.")
         add("")
         add(f"cProfile of `advance(200)` at Nv = 10,242 / 702, by own time ({res['profile_ms']:.2f} ms/step "
             "under the profiler):")
@@ -1216,7 +1243,7 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
         cn = sorted(cand)
         add("| kernel | variant | " + " | ".join(f"Nv = {fmt_int(n)}" for n in cn) + " | change |")
         add("|---|---|" + "---:|" * len(cn) + "---|")
-        keys = list(cand[cn[0]]["stats"])
+        keys = [k for k in cand[cn[0]]["stats"] if not k.endswith("_wall")]
         base = {"fused": "fused|original", "local_area": "local_area|original", "tethers": "tethers|original",
                 "integration": "integration|separate"}
         for k in keys:
