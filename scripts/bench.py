@@ -833,7 +833,7 @@ def scaling_plot(res: dict, path: Path) -> None:
     nvs = [res["sizes"][n]["nv"] for n in sizes]
     parts = [res["sizes"][n]["parts"] for n in sizes]
     rows = [res["sizes"][n]["by_np"][702] for n in sizes]
-    fig, ax = plt.subplots(figsize=(7.0, 5.2))
+    fig, ax = plt.subplots(figsize=(10.0, 5.4))
     series = [("whole step, vertex_to_surface (+ output)", [p["step_with_output"].med for p in parts], "o-", "k"),
               ("whole step, vertex_to_vertex", [r["step_v2v"].med for r in rows], "s--", "0.4"),
               ("bending+area+volume kernel", [p["fused"].med for p in parts], "^-", "C0"),
@@ -860,7 +860,7 @@ def scaling_plot(res: dict, path: Path) -> None:
     ax.set_xticks(nvs)
     ax.set_xticklabels([fmt_int(n) for n in nvs])
     ax.minorticks_off()
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -941,7 +941,9 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
             s40, s10 = S[40962]["parts"]["step_with_output"], p10["step_with_output"]
             add(f"| linear in Nv: the 40,962 step at most 4.5x the 10,242 one | {w40:.3f} / {w:.3f} ms = "
                 f"{ratio:.2f}x (from the block ranges {s40.lo / s10.hi:.2f}x to {s40.hi / s10.lo:.2f}x; wall: "
-                f"{ww:.2f}x) | {verdict(ratio, TARGETS['scaling'], 'x')} |")
+                f"{ww:.2f}x) | {verdict(ratio, TARGETS['scaling'], 'x')}"
+                + (" - borderline: the range straddles 4.5x" if s40.lo / s10.hi <= TARGETS["scaling"] <= s40.hi / s10.lo
+                   else "") + " |")
         else:
             add("| linear in Nv: the 40,962 step at most 4.5x the 10,242 one | not run (--quick) | - |")
         share = r10["adh_v2s"].med / r10["step_v2s"].med

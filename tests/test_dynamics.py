@@ -47,6 +47,7 @@ def _one_particle_query_per_mesh():
         mp.setattr(adhesion, "build_mesh_query", shared)
         yield
 
+
 BASE = {
     "run": {"name": "dyn", "steps": 1, "dt": 0.002, "seed": 11},
     "vesicle": {"vertices": 162},
@@ -165,8 +166,8 @@ def test_undamped_mesh_contact_conserves_momentum_and_angular_momentum():
 
 
 def test_undamped_mesh_contact_energy_error_is_small():
-    """vertex_to_surface, sphere mesh, 2 time units: max |E - E0| stays below 1e-3 |E_adh| at
-    dt = 0.001 and shrinks with dt (how fast: see the xfail below)."""
+    """vertex_to_surface, sphere mesh, 2 time units: max |E - E0| is below 1e-3 |E_adh| at
+    dt = 0.0005 and over 3x smaller than at dt = 0.002 (how fast it shrinks: see the xfail below)."""
     errs = []
     for dt in (0.002, 0.0005):
         sim = simulation(UNDAMPED, {"run": {"dt": dt}, "particle": KICK})
@@ -216,16 +217,19 @@ def free_particle(overrides, *, q=(1.0, 0.0, 0.0, 0.0), vc=(0.0, 0.0, 0.0), Lb=(
 
 
 def test_free_asymmetric_particle_conserves_angular_momentum_and_energy():
+    """The ellipsoid tumbling and flying free, undamped: lab L to round-off, kinetic energy to
+    O(dt^2), the centre on a straight line."""
     I = _ellipsoid()[2]
     assert I[0] < 0.9 * I[1] < 0.9 * 0.9 * I[2]  # distinct moments
     q0 = quat_from_axis_angle([1.0, 2.0, -1.0], 0.8)
     sim = free_particle([UNDAMPED], q=q0, vc=(0.1, -0.2, 0.05), Lb=I * np.array([1.5, -2.0, 2.5]))
+
     def particle_energy():
         return 0.5 * sim.mp * float(sim.vc[0] @ sim.vc[0]) + 0.5 * float(np.sum(sim.Lb ** 2 / I))
 
     L0, E0, c0, v0 = lab_L(sim), particle_energy(), sim.c[0].copy(), sim.vc[0].copy()
     for _ in range(50):
-        sim.advance(50)  # 5 time units in all, about 3 turns
+        sim.advance(50)  # 5 time units in all
         assert np.allclose(lab_L(sim), L0, rtol=0, atol=1e-13 * np.linalg.norm(L0))
         assert particle_energy() == pytest.approx(E0, rel=1e-5)  # measured 6e-7
     assert abs(np.linalg.norm(sim.q) - 1.0) < 1e-14
@@ -257,6 +261,8 @@ def test_spin_about_the_intermediate_axis_is_unstable(axis, unstable):
 # 3. damped free particle: exact exponential decays
 
 def test_damped_free_particle_decays_as_the_analytic_exponentials():
+    """|L| ~ exp(-gamma_rot t) and v_c ~ exp(-gamma_p t / m_p) to round-off (the O step is exact
+    and the free rotor keeps |L_b|), and the centre on the A-O-A discrete curve exactly."""
     gamma_p, gamma_rot = 3.0, 0.7
     I, mass = _ellipsoid()[2], _ellipsoid()[3]
     v0 = np.array([0.2, -0.1, 0.3])
@@ -276,8 +282,6 @@ def test_damped_free_particle_decays_as_the_analytic_exponentials():
         assert np.allclose(sim.c[0] - c0, h / 2 * (1 + a) * v0 * (1 - a ** n) / (1 - a), rtol=1e-11, atol=0)
         analytic = v0 * (1 - math.exp(-kappa * t)) / kappa
         assert np.allclose(sim.c[0] - c0, analytic, rtol=1.1 * (kappa * h) ** 2 / 12, atol=0)
-    # the lab direction of L is not conserved (drag acts in the body frame on a tumbling body)
-    # but its length is: checked above
 
 
 def test_auto_particle_drag_gives_unit_relaxation_time():
@@ -294,16 +298,12 @@ def test_auto_particle_drag_gives_unit_relaxation_time():
 KT = 5e-4
 """kappa_b / 20: the paper's kappa_b = 20 k_B T in simulation units (kappa_b = 0.01)."""
 
-
 THERMAL_PARTICLE = {"gamma": 50 * 0.01 * 162, "gamma_rot": 50.0, "mass_ratio": 0.01}
 """m_p = 1.62, m_p/gamma_p = 1/gamma_rot = 0.02: a short velocity memory, so the lone particle
 gives many independent samples (the O step is exact at any friction)."""
 
 MESH_CONTACT = [ROD_162, {"particle": {**ROD, **THERMAL_PARTICLE}}]
 """The tilted rod, vertex_to_surface: the contact force and off-centre torques take part."""
-
-SMOOTH_CONTACT = [{"adhesion": {"scheme": "analytic_sphere"}, "particle": THERMAL_PARTICLE}]
-"""The 0.3 sphere, analytic distance (smooth everywhere; no torque, the rotation is free)."""
 
 
 def thermal_run(t_end, setup, burn_in=5.0, every=5):
@@ -348,7 +348,7 @@ def check_temperature(name, series, tol, within_errors=True):
 def test_thermal_equipartition_short_run():
     """Mesh contact (the tilted rod), 55 time units after a burn-in of 5 (the starting mesh's
     relaxation heats the membrane to ~2.4 kT over the first 5). Measured standard errors (block
-    averages): 0.8% for the vertex average (the slow collective membrane modes, not the 486
+    averages): 0.9% for the vertex average (the slow collective membrane modes, not the 486
     degrees of freedom, set it), ~3% for each particle axis (~2,750 velocity memories).
     Tolerances: 3% on the vertices, 12% on each of the six particle averages (~4 standard
     errors), each also within 4 of its own measured standard errors."""
@@ -364,7 +364,7 @@ def test_thermal_equipartition_long_run():
     (measured errors 0.5-0.7%); the vertices within 3%. The vertex average is not held to its
     own standard error (0.2-0.4%): with flips off the mesh grows sliver faces over hundreds
     of time units, and where one folds onto its neighbour the bending energy jumps (docs/
-    dynamics.md), which heats the membrane by up to ~2% depending on the seed."""
+    dynamics.md), which heated the membrane by 1.7% in one of the two seeds tried."""
     sim, vert, trans, rot = thermal_run(1000.0, MESH_CONTACT)
     check_temperature("vertices", vert, 0.03, within_errors=False)
     check_temperature("particle translation", trans, 0.04)
@@ -373,19 +373,17 @@ def test_thermal_equipartition_long_run():
 
 @pytest.mark.xfail(strict=True, reason=(
     "Simulation.flip_edges applies every Delaunay flip whatever its energy change; at kT > 0 that "
-    "breaks detailed balance and pumps ~0.6 kT into the membrane per sweep with a flip "
-    "(measured +3.0e-4 +- 0.7e-4 per sweep at kT = 5e-4), heating a thermal run by ~1-3%; a "
+    "breaks detailed balance and pumps ~0.7 kT into the membrane per sweep with a flip "
+    "(measured +3.4e-4 +- 0.6e-4 per sweep at kT = 5e-4, 274 sweeps), which heats thermal runs; a "
     "Metropolis test exp(-dE/kT) on each flip would keep the Boltzmann distribution"))
 def test_edge_flips_at_finite_temperature_do_not_pump_energy():
     """A free vesicle (no adhesion) in equilibrium at kT with the default flips every 20 steps:
     a move that keeps the Boltzmann distribution changes the energy by zero on average, so the
     mean energy change of the flip sweeps must be within 3 standard errors of 0."""
-    from vwsim.dynamics.simulation import Simulation as Sim
-
     sim = simulation({"adhesion": {"u_mod": 0.0}, "thermal": {"kT": KT}, "membrane": {"flip_every": 20}})
     sim.advance(2500)  # burn-in: 5 time units
     changes = []
-    flip = Sim.flip_edges
+    flip = Simulation.flip_edges
 
     def recorded(self):
         before = self.membrane.add_forces(self.x, self.topology, np.zeros_like(self.x)).total
