@@ -1,5 +1,5 @@
-"""Time and check the local area constraint E_loc (vwsim.physics.local_area) against the
-kernels it replaced.
+"""Time and check the standalone local area kernels (vwsim.physics.local_area) against the
+kernels they replaced.
 
 Usage:
 
@@ -11,21 +11,24 @@ with cache=False), so the comparison does not depend on the module under test. O
 icospheres (trimesh icosphere, vertices moved by a normal jitter of 0.1 mean edge lengths,
 seeded; reference areas 4 pi / N) it checks, for both vertex areas, energy and forces of
 ``_local_area_energy_forces``, the vertex areas of ``_vertex_areas``, the forces of
-``_add_weighted_area_forces`` (random weights), and, for the Voronoi area, MembraneModel's
-``_local_area_energy_forces_membrane`` (fed with ``_membrane_kernel``'s face areas) and the whole
-``MembraneModel.add_forces`` against the reference: |dE| / |E| and max_i |dF_i| / max_i |F_i| (|.| the Euclidean norm of a vertex's
-force) must be below 1e-13. It exits with status 1 if any is not.
+``_add_weighted_area_forces`` (random weights) against the reference: |dE| / |E| and
+max_i |dF_i| / max_i |F_i| (|.| the Euclidean norm of a vertex's force) must be below 1e-13.
+It exits with status 1 if any is not. For information (not checked against that tolerance:
+it is a different formula, summed in two chunks) it also prints the local-area term of the
+fused membrane kernel (vwsim.physics.membrane_kernel, every other modulus zero) against the
+same reference.
+
+The run does not call these kernels any more: ``MembraneModel.add_forces`` evaluates the
+local-area term inside the fused membrane kernel (timed by scripts/bench_membrane.py and
+make bench). They stay as the reference implementation of vwsim.physics.local_area.
 
 Timing: the calling thread's CPU time (time.thread_time; the kernels are single-threaded),
 because the machine is shared: under a load above the core count wall time measures the
 neighbours. Every item of one size runs interleaved, block by block, in alternating order, so
 each round sees the same load; per block the median over ``repeats`` calls, reported as the
-median over blocks and [lowest, highest] block median (the noise). The whole
-``MembraneModel.add_forces`` is timed against the same call with the previous local-area
-kernel in its place ("before").
+median over blocks and [lowest, highest] block median (the noise).
 """
 import argparse
-import dataclasses
 import os
 import time
 
@@ -34,12 +37,9 @@ import numpy as np
 import trimesh
 
 from vwsim.geometry.topology import build_topology
-from vwsim.physics.bending import _membrane_kernel
-from vwsim.physics.local_area import (_add_weighted_area_forces, _local_area_energy_forces,
-                                      _local_area_energy_forces_membrane, _vertex_areas,
+from vwsim.physics.local_area import (_add_weighted_area_forces, _local_area_energy_forces, _vertex_areas,
                                       uniform_reference_areas)
-from vwsim.physics.membrane import MembraneModel
-from vwsim.physics.tethers import _tether_energy_forces
+from vwsim.physics.membrane_kernel import _run_membrane_kernel
 
 TOLERANCE = 1e-13
 SUBDIVISIONS = {642: 3, 2562: 4, 10242: 5, 40962: 6}
@@ -184,14 +184,6 @@ def jittered_icosphere(n_vertices, jitter=0.1, seed=1):
     return x, build_topology(faces, len(x)), h
 
 
-def make_model(x, topo, h):
-    k_loc = 50.0
-    return MembraneModel(topo, kappa_b=0.01, H0=0.0, kappa_a=1.0, area_target=4.0 * np.pi, kappa_v=1.0,
-                         volume_target=0.95 * 4.0 * np.pi / 3.0, k_local_area=k_loc,
-                         reference_areas=uniform_reference_areas(4.0 * np.pi, len(x)),
-                         k_tether=1.0, tether_min=0.6 * h, tether_max=1.4 * h)
-
-
 def force_rel(a, b):
     """max_i |a_i - b_i| / max_i |b_i| over the vertices' force vectors."""
     return float(np.max(np.linalg.norm(a - b, axis=1)) / np.max(np.linalg.norm(b, axis=1)))
@@ -221,30 +213,11 @@ def exactness(n_vertices):
         ref_add_weighted_area_forces(x, f, fr0, weights, voronoi, g0)
         _add_weighted_area_forces(x, f, fr1, weights, voronoi, g1)
         rows.append(("_add_weighted_area_forces (random weights)", mode, float("nan"), force_rel(g1, g0)))
-    # MembraneModel's kernel, with |N_f| from the fused membrane kernel as add_forces runs it
-    model = make_model(x, topo, h)
-    membrane_forces = np.zeros_like(x)
-    _membrane_kernel(x, f, topo.edges, topo.edge_faces, topo.face_edges, model.kappa_b, model.H0, model.kappa_a,
-                     model.area_target, model.kappa_v, model.volume_target, membrane_forces, *model._scratch_args)
+    # for information: the fused membrane kernel's local-area term (the one the run uses)
     f0 = np.zeros_like(x)
     e0 = ref_local_area_energy_forces(x, f, 50.0, ref, True, f0)
-    f1 = np.zeros_like(x)
-    areas, frames = np.empty(nv), np.empty((nf, 7))
-    e1 = _local_area_energy_forces_membrane(x, f, model.scratch.face_normal, 50.0, ref, f1, areas, frames)
-    rows.append(("_local_area_energy_forces_membrane", "voronoi", abs(e1 - e0) / abs(e0), force_rel(f1, f0)))
-    # ... equal to the face kernel's to the bit (|N_f| of the fused kernel is this module's to the bit)
-    a1, fr1 = np.empty(nv), np.empty((nf, 7))
-    _vertex_areas(x, f, True, a1, fr1)
-    same_frames = bool(np.array_equal(frames, fr1))
-    f_face = np.zeros_like(x)
-    e_face = _local_area_energy_forces(x, f, 50.0, ref, True, f_face)
-    same_result = bool(e1 == e_face and np.array_equal(f1, f_face))
-    # the whole add_forces against the same terms with the reference local-area kernel
-    fa = np.zeros_like(x)
-    ea = model.add_forces(x, topo, fa)
-    fb = np.zeros_like(x)
-    eb = add_forces_before(model, x, topo, fb)
-    rows.append(("MembraneModel.add_forces (total energy)", "voronoi", abs(ea.total - eb) / abs(eb), force_rel(fa, fb)))
+    energies, f1 = _run_membrane_kernel(x, topo, np.zeros_like(x), k_loc=50.0, reference_areas=ref)
+    fused = (abs(float(energies[5]) - e0) / abs(e0), force_rel(f1, f0))
     if n_vertices == 2562:
         # zero-area faces (two vertices made to coincide): the previous kernels skip them,
         # the new ones store zeros and add exactly nothing
@@ -256,19 +229,7 @@ def exactness(n_vertices):
         ed1 = _local_area_energy_forces(xd, f, 50.0, ref, True, fd1)
         rows.append(("_local_area_energy_forces, two zero-area faces", "voronoi", abs(ed1 - ed0) / abs(ed0),
                      force_rel(fd1, fd0)))
-    return rows, {"membrane kernel frames == _vertex_areas frames": same_frames,
-                  "membrane kernel E and F == _local_area_energy_forces E and F": same_result, "E_loc": e1}
-
-
-def add_forces_before(model, x, topology, forces):
-    """MembraneModel.add_forces as it was: the same terms, the reference local-area kernel."""
-    _membrane_kernel(x, topology.faces, topology.edges, topology.edge_faces, topology.face_edges,
-                     model.kappa_b, model.H0, model.kappa_a, model.area_target, model.kappa_v, model.volume_target,
-                     forces, *model._scratch_args)
-    e_loc = ref_local_area_energy_forces(x, topology.faces, model.k_local_area, model.reference_areas, True, forces)
-    e_teth = _tether_energy_forces(x, topology.edges, model.k_tether, model.tether_min, model.tether_max, forces)
-    e = model.scratch.energies
-    return float(e[0] + e[1] + e[2]) + e_loc + e_teth
+    return rows, {"E_loc": e0, "fused": fused}
 
 
 # ------------------------------------------------------------------------------ timing
@@ -302,29 +263,21 @@ def timing(n_vertices, blocks):
     x, topo, h = jittered_icosphere(n_vertices)
     f = topo.faces
     nv, nf = len(x), len(f)
-    model = make_model(x, topo, h)
-    ref = model.reference_areas
+    ref = uniform_reference_areas(4.0 * np.pi, nv)
     forces = np.zeros_like(x)
     areas, frames = np.empty(nv), np.empty((nf, 7))
     _vertex_areas(x, f, True, areas, frames)
     old_areas, old_frames = np.empty(nv), np.empty((nf, 7))
     ref_vertex_areas(x, f, True, old_areas, old_frames)
     weights = 2.0 * 50.0 * (areas - ref) / ref
-    la_args = model._local_area_args
-    model.add_forces(x, topo, forces)  # leaves face_normal for the membrane kernel
-    fn = model.scratch.face_normal
     items = {
         "before: local area (previous kernel)": lambda: ref_local_area_energy_forces(x, f, 50.0, ref, True, forces),
         "after: _local_area_energy_forces": lambda: _local_area_energy_forces(x, f, 50.0, ref, True, forces),
-        "after: _local_area_energy_forces_membrane (MembraneModel)":
-            lambda: _local_area_energy_forces_membrane(x, f, fn, 50.0, ref, forces, *la_args),
         "before: vertex-area pass": lambda: ref_vertex_areas(x, f, True, old_areas, old_frames),
         "after: vertex-area pass (_vertex_areas)": lambda: _vertex_areas(x, f, True, areas, frames),
         "before: force pass": lambda: ref_add_weighted_area_forces(x, f, old_frames, weights, True, forces),
         "after: force pass (_add_weighted_area_forces)":
             lambda: _add_weighted_area_forces(x, f, frames, weights, True, forces),
-        "before: MembraneModel.add_forces": lambda: add_forces_before(model, x, topo, forces),
-        "after: MembraneModel.add_forces": lambda: model.add_forces(x, topo, forces),
     }
     repeats = max(5, int(round(60 * 10242 / nv)))
     return time_items(items, blocks, repeats, timer_overhead()), repeats
@@ -338,7 +291,7 @@ def main():
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     print(f"numba {numba.__version__}, numpy {np.__version__}; NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'unset')}"
-          f" (the kernels are serial); load average at start: {os.getloadavg()[0]:.2f}")
+          f" (these kernels are serial); load average at start: {os.getloadavg()[0]:.2f}")
     ok = True
     print(f"\nExactness against the previous kernels (tolerance {TOLERANCE:g}):\n")
     print("| Nv | kernel | area | dE / E | max dF / max F |\n|---:|---|---|---:|---:|")
@@ -349,9 +302,10 @@ def main():
             ok &= not bad
             cell = lambda v: "-" if v != v else f"{v:.1e}"  # noqa: E731 (nan: not applicable)
             print(f"| {nv:,} | {name} | {mode} | {cell(de)} | {cell(dfr)} |{' **FAIL**' if bad else ''}")
-        print(f"| {nv:,} | (E_loc = {extra['E_loc']:.6f}; {'; '.join(f'{k}: {v}' for k, v in extra.items() if k != 'E_loc')}) | | | |")
-        ok &= extra["membrane kernel frames == _vertex_areas frames"]
-        ok &= extra["membrane kernel E and F == _local_area_energy_forces E and F"]
+        de, dfr = extra["fused"]
+        print(f"| {nv:,} | (for information, not checked) the fused membrane kernel's local-area term | voronoi | "
+              f"{de:.1e} | {dfr:.1e} |")
+        print(f"| {nv:,} | (E_loc = {extra['E_loc']:.6f}) | | | |")
     if args.no_timing:
         raise SystemExit(0 if ok else 1)
     print(f"\nms of thread CPU time per call: median over {args.blocks} interleaved blocks [lowest, highest block]\n")
@@ -362,9 +316,7 @@ def main():
         for name, (med, lo, hi) in results[nv].items():
             print(f"  {name:56s} {med:7.3f} [{lo:.3f}, {hi:.3f}]")
         r = results[nv]
-        print(f"  speed-up: local area {r['before: local area (previous kernel)'][0] / r['after: _local_area_energy_forces'][0]:.2f}x "
-              f"(face kernel), {r['before: local area (previous kernel)'][0] / r['after: _local_area_energy_forces_membrane (MembraneModel)'][0]:.2f}x "
-              f"(membrane kernel); add_forces {r['before: MembraneModel.add_forces'][0] / r['after: MembraneModel.add_forces'][0]:.2f}x")
+        print(f"  speed-up: local area {r['before: local area (previous kernel)'][0] / r['after: _local_area_energy_forces'][0]:.2f}x")
     print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
     raise SystemExit(0 if ok else 1)
 

@@ -422,6 +422,26 @@ def test_zero_temperature_is_the_deterministic_run_bit_for_bit():
     assert not np.array_equal(a.x, c.x)
 
 
+def test_a_restored_state_keeps_the_quaternion_to_the_bit():
+    """Renormalising a unit quaternion is not idempotent in floating point (the rotor's
+    q / sqrt(q.q) and q / np.linalg.norm(q) can differ in the last bit), so a checkpoint
+    must give back q exactly as saved: a resumed run diverged from the uninterrupted one
+    through this once."""
+    rng = np.random.default_rng(0)
+    for _ in range(1000):
+        q = rng.normal(size=4)
+        q /= math.sqrt(float(q @ q))
+        if not np.array_equal(q / np.linalg.norm(q), q):
+            break
+    else:
+        pytest.fail("no quaternion that renormalises to other bits was found")
+    sim = simulation({"particle": ROD})
+    sim.q[:] = q
+    arrays, attrs = sim.checkpoint_state()
+    restored = Simulation.from_checkpoint(sim.case, {k: np.array(a, copy=True) for k, a in arrays.items()}, attrs)
+    assert np.array_equal(restored.q, q)
+
+
 # ---------------------------------------------------------------------------------------------
 # 5. force-torque coupling: an off-centre patch turns the particle the way its torque says
 

@@ -385,7 +385,7 @@ def test_thermal_simulation_flips_by_metropolis_reproducibly(monkeypatch):
     monkeypatch.setattr(simulation, "flip_topology", no_delaunay)
     raw = {"run": {"name": "mc", "steps": 1, "dt": 0.002, "seed": 4}, "vesicle": {"vertices": 162},
            "particle": {"shape": "sphere", "vertices": 42, "gap": 0.3}, "adhesion": {"u_mod": 0.0},
-           "membrane": {"flip_every": 10}, "thermal": {"kT": 5e-4}}
+           "membrane": {"flip_every": 10}, "thermal": {"kT": 2e-3}}  # ~30 flips in 400 steps
     case = case_from_dict(raw)
     meshes = build_case_meshes(case)
     a, b = Simulation.from_case(case, meshes), Simulation.from_case(case, meshes)

@@ -18,7 +18,10 @@ from scipy.integrate import quad
 from vwsim.errors import MeshError
 from vwsim.geometry.topology import build_topology
 from vwsim.physics.area import area_energy_forces
-from vwsim.physics.bending import MembraneScratch, _atan2, _membrane_kernel, bending_energy_forces
+from vwsim.physics.bending import _atan2, bending_energy_forces
+from vwsim.physics.local_area import local_area_energy_forces
+from vwsim.physics.membrane_kernel import MembraneScratch, _membrane_kernel
+from vwsim.physics.tethers import tether_energy_forces
 from vwsim.physics.volume import target_volume, volume_energy_forces
 
 KAPPA_B = 0.7
@@ -173,11 +176,7 @@ def test_meshes_are_irregular():
     for make in (jittered_icosphere, dented_icosphere):
         x, f = make()
         topo = build_topology(f, len(x))
-        s = MembraneScratch.for_topology(topo)
-        _membrane_kernel(x, topo.faces, topo.edges, topo.edge_faces, topo.face_edges,
-                         1.0, 0.0, 0.0, 1.0, 0.0, 1.0, np.zeros_like(x),
-                         s.vertex_area, s.vertex_H, s.face_normal, s.edge_theta_over_l,
-                         s.edge_work, s.vertex_work, s.energies)
+        _, _, s = run_loop_call(x, topo, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0, np.zeros_like(x))
         assert (s.edge_theta_over_l < 0).any()
 
 
@@ -214,31 +213,98 @@ def test_volume_force_is_minus_energy_gradient(name):
         assert relative_error(force, gradient) < 1e-6
 
 
-def run_loop_call(x, topo, kappa_b, H0, kappa_a, area_t, kappa_v, volume_t, forces):
+def run_loop_call(x, topo, kappa_b, H0, kappa_a, area_t, kappa_v, volume_t, forces, k_loc=0.0, ref=None,
+                  k_tether=0.0, l_min=0.0, l_max=np.inf):
     """The fused kernel exactly as the run loop calls it; returns (total, energies, scratch)."""
     s = MembraneScratch.for_topology(topo)
+    ref = np.ones(len(x)) if ref is None else ref
     total = _membrane_kernel(x, topo.faces, topo.edges, topo.edge_faces, topo.face_edges,
-                             kappa_b, H0, kappa_a, area_t, kappa_v, volume_t, forces,
-                             s.vertex_area, s.vertex_H, s.face_normal, s.edge_theta_over_l,
-                             s.edge_work, s.vertex_work, s.energies)
+                             kappa_b, H0, kappa_a, area_t, kappa_v, volume_t, k_loc, ref, k_tether, l_min, l_max,
+                             forces, *s.arrays())
     return total, s.energies.copy(), s
 
 
-def test_fused_kernel_is_the_sum_of_the_terms_and_its_gradient():
-    x, f = jittered_icosphere(seed=5)
+def all_terms(x, f, seed=0):
+    """Moduli with every term switched on: targets off the mesh's values, tether walls
+    inside its edge-length range (both walls active), reference areas scattered by 20%."""
+    mesh = trimesh.Trimesh(x, f, process=False)
+    lengths = np.sort(mesh.edges_unique_length)
+
+    def wall(lo, hi):
+        # in the widest gap between edge lengths in that part of their range: V is only C1
+        # at a wall, so an edge within the finite-difference step of one would spoil the check
+        gaps = np.diff(lengths)
+        k = int(np.argmax(gaps[lo:hi])) + lo
+        return 0.5 * float(lengths[k] + lengths[k + 1])
+
+    n = len(lengths)
+    ref = np.random.default_rng(seed).uniform(0.8, 1.2, len(x)) * mesh.area / len(x)
+    return dict(kappa_b=KAPPA_B, H0=0.9, kappa_a=1.1, area_t=1.1 * mesh.area, kappa_v=2.0,
+                volume_t=0.9 * mesh.volume, k_loc=37.0, ref=ref, k_tether=23.0,
+                l_min=wall(0, n // 2), l_max=wall(n // 2, n - 1))
+
+
+@pytest.mark.parametrize("name", sorted(MESHES))
+def test_fused_kernel_is_the_sum_of_the_terms_and_its_gradient(name):
+    x, f = MESHES[name]()
     topo = build_topology(f, len(x))
-    args = (KAPPA_B, 0.9, 1.1, 10.0, 2.0, 3.5)
+    p = all_terms(x, f)
     forces = np.zeros_like(x)
-    total, energies, _ = run_loop_call(x, topo, *args, forces)
-    e_b, f_b = bending_energy_forces(x, topo, KAPPA_B, 0.9)
-    e_a, f_a = area_energy_forces(x, f, 1.1, 10.0)
-    e_v, f_v = volume_energy_forces(x, f, 2.0, 3.5)
-    assert energies[:3] == pytest.approx([e_b, e_a, e_v], rel=1e-13)
-    assert total == pytest.approx(e_b + e_a + e_v, rel=1e-13)
-    np.testing.assert_allclose(forces, f_b + f_a + f_v, rtol=0, atol=1e-12 * np.abs(forces).max())
+    total, energies, _ = run_loop_call(x, topo, forces=forces, **p)
+    # each term from its own module (local area and tethers: independent kernels)
+    terms = [bending_energy_forces(x, topo, p["kappa_b"], p["H0"]),
+             area_energy_forces(x, f, p["kappa_a"], p["area_t"]),
+             volume_energy_forces(x, f, p["kappa_v"], p["volume_t"]),
+             local_area_energy_forces(x, f, p["k_loc"], p["ref"]),
+             tether_energy_forces(x, topo.edges, p["k_tether"], p["l_min"], p["l_max"])]
+    assert all(e > 0 for e, _ in terms)  # every term is on
+    assert [energies[k] for k in (0, 1, 2, 5, 6)] == pytest.approx([e for e, _ in terms], rel=1e-12)
+    assert total == pytest.approx(sum(e for e, _ in terms), rel=1e-13)
+    expected = sum(fk for _, fk in terms)
+    np.testing.assert_allclose(forces, expected, rtol=0, atol=1e-12 * np.abs(forces).max())
     gradient = finite_difference_gradient(
-        lambda y: run_loop_call(y, topo, *args, np.zeros_like(y))[0], x)
+        lambda y: run_loop_call(y, topo, forces=np.zeros_like(y), **p)[0], x)
     assert relative_error(forces, gradient) < 1e-6
+
+
+def test_fused_kernel_gives_the_same_bits_on_one_and_two_threads():
+    """The chunks are fixed, not one per thread: the thread count cannot change a result."""
+    import numba
+
+    x, f = jittered_icosphere(seed=11)
+    topo = build_topology(f, len(x))
+    p = all_terms(x, f, seed=2)
+    before = numba.get_num_threads()
+    out = []
+    try:
+        for n in sorted({1, numba.config.NUMBA_NUM_THREADS}):
+            numba.set_num_threads(n)
+            forces = np.full_like(x, 0.25)  # added into, as the run does
+            total, energies, _ = run_loop_call(x, topo, forces=forces, **p)
+            out.append((total, energies, forces))
+    finally:
+        numba.set_num_threads(before)
+    for total, energies, forces in out[1:]:
+        assert total == out[0][0]
+        assert np.array_equal(energies, out[0][1])
+        assert np.array_equal(forces, out[0][2])
+
+
+def test_renumbering_the_mesh_changes_nothing_but_round_off():
+    from vwsim.geometry.ordering import locality_order
+
+    x, f = jittered_icosphere(seed=3)
+    y, g, order = locality_order(x, f)
+    np.testing.assert_array_equal(y, x[order])
+    assert sorted(map(tuple, np.sort(order[g], axis=1))) == sorted(map(tuple, np.sort(f, axis=1)))
+    p = all_terms(x, f)
+    fx = np.zeros_like(x)
+    ex = run_loop_call(x, build_topology(f, len(x)), forces=fx, **p)[1]
+    p["ref"] = p["ref"][order]
+    fy = np.zeros_like(y)
+    ey = run_loop_call(y, build_topology(g, len(y)), forces=fy, **p)[1]
+    np.testing.assert_allclose(ey, ex, rtol=1e-12)  # volume > 0: the orientation is kept
+    np.testing.assert_allclose(fy, fx[order], rtol=0, atol=1e-12 * np.abs(fx).max())
 
 
 @pytest.mark.parametrize("term", ["bending", "area", "volume"])

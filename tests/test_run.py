@@ -286,3 +286,18 @@ def test_a_resumed_run_drops_the_old_summary_while_it_runs(tmp_path):
     run_case(case, out, resume=True, progress=lambda *a: seen.append((out / "summary.json").exists()))
     assert seen and not any(seen)
     assert json.loads((out / "summary.json").read_text())["steps"] == 100
+
+
+def test_one_thread_and_two_give_the_same_run(tmp_path):
+    """The parallel kernels cut their work into fixed chunks, so run.threads changes the
+    speed only: the observables agree to the last digit."""
+    import numba
+
+    out = {}
+    for n in (1, 2):
+        path = write_case(tmp_path, steps=120, name=f"t{n}.toml")
+        path.write_text(path.read_text().replace("seed = 7", f"seed = 7\nthreads = {n}"))
+        res = run_case(path, tmp_path / f"t{n}")
+        assert res.summary["threads"] == min(n, numba.config.NUMBA_NUM_THREADS)
+        out[n] = (tmp_path / f"t{n}" / "observables.csv").read_text()
+    assert out[1] == out[2]

@@ -84,7 +84,12 @@ class _StopRequest:
 def _configure_threads(threads: int) -> int:
     import numba
 
-    n = threads if threads > 0 else int(os.environ.get("NUMBA_NUM_THREADS", numba.config.NUMBA_NUM_THREADS))
+    if threads > 0:
+        n = threads
+    elif "NUMBA_NUM_THREADS" in os.environ:
+        n = int(os.environ["NUMBA_NUM_THREADS"])
+    else:  # the cores this process may run on (a Slurm or taskset allocation), not the machine's
+        n = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else numba.config.NUMBA_NUM_THREADS
     n = max(1, min(n, numba.config.NUMBA_NUM_THREADS))
     numba.set_num_threads(n)
     return n
@@ -103,15 +108,22 @@ def run_case(source: str | Path | Mapping | Case, outdir: str | Path | None = No
 
     ``steps`` overrides run.steps (the total, also with ``resume``). ``progress(step, total,
     wrapping_fraction, steps_per_second)`` is called at every log row. Raises
-    UnstableSimulationError after saving state if the run diverges.
+    UnstableSimulationError after saving state if the run diverges. ``run.threads`` (0: the
+    cores this process may use) sets numba's thread count for the run and is restored after.
     """
     case = source if isinstance(source, Case) else load_case(source)
     if steps is not None:
         case = replace(case, run=replace(case.run, steps=int(steps)))
     outdir = Path(outdir) if outdir is not None else Path("runs") / case.run.name
     outdir.mkdir(parents=True, exist_ok=True)
-    with run_lock(outdir):
-        return _run(case, outdir, resume=resume, progress=progress, log=log or (lambda msg: None))
+    import numba
+
+    threads_before = numba.get_num_threads()  # run.threads applies to this run only
+    try:
+        with run_lock(outdir):
+            return _run(case, outdir, resume=resume, progress=progress, log=log or (lambda msg: None))
+    finally:
+        numba.set_num_threads(threads_before)
 
 
 RUN_LOCK = ".run.lock"

@@ -134,6 +134,77 @@ def torque_kick(q, L, torque_lab, half_dt):
     L[2] += half_dt * (2 * (x * z + w * y) * tx + 2 * (y * z - w * x) * ty + (1 - 2 * (x * x + y * y)) * tz)
 
 
+@jit
+def vertex_open(positions, velocities, forces, inv_mass, half_dt, decay, noise_sigma, noise):
+    """B A O A for every vertex: ``kick``, ``drift``, ``friction_noise``, ``drift`` fused into
+    one pass, element by element with the same operations in the same order (so the same
+    bits) and without reading the arrays four times."""
+    c = half_dt * inv_mass
+    thermal = noise_sigma != 0.0
+    for i in range(positions.shape[0]):
+        for k in range(3):
+            vi = velocities[i, k] + c * forces[i, k]
+            xi = positions[i, k] + half_dt * vi
+            if thermal:
+                vi = decay * vi + noise_sigma * noise[i, k]
+            else:
+                vi *= decay
+            positions[i, k] = xi + half_dt * vi
+            velocities[i, k] = vi
+
+
+@jit
+def guarded_kick(velocities, forces, inv_mass, half_dt, max_speed2):
+    """The closing B, after the runaway guard: returns the largest |v|^2 (inf if any is NaN)
+    and kicks only when it is at most ``max_speed2`` (else the state is left as it was)."""
+    m = 0.0
+    for i in range(velocities.shape[0]):
+        s = velocities[i, 0] * velocities[i, 0] + velocities[i, 1] * velocities[i, 1] \
+            + velocities[i, 2] * velocities[i, 2]
+        if not s <= m:  # also catches NaN
+            m = s if s == s else np.inf
+    if m <= max_speed2:
+        kick(velocities, forces, inv_mass, half_dt)
+    return m
+
+
+@jit
+def particle_open(c, vc, force_p, inv_mass, q, Lb, torque, inertia, half_dt, decay_p, sigma_p, noise_p,
+                  decay_r, sigma_r, noise_r, translates, rotates):
+    """B A O A for the rigid particle (translation if ``translates``, rotation if
+    ``rotates``), the operations of kick, torque_kick, drift, free_rotor and friction_noise
+    in the step's order; ``sigma_p`` / ``sigma_r`` zero (any noise arrays) for kT = 0."""
+    if translates:
+        kick(vc, force_p, inv_mass, half_dt)
+    if rotates:
+        torque_kick(q, Lb, torque, half_dt)
+    if translates:
+        drift(c, vc, half_dt)
+    if rotates:
+        free_rotor(q, Lb, inertia, half_dt)
+    if translates:
+        friction_noise(vc, decay_p, sigma_p, noise_p)
+    if rotates:
+        for k in range(3):
+            Lb[k] *= decay_r
+        if sigma_r[0] != 0.0 or sigma_r[1] != 0.0 or sigma_r[2] != 0.0:
+            for k in range(3):
+                Lb[k] += sigma_r[k] * noise_r[k]
+    if translates:
+        drift(c, vc, half_dt)
+    if rotates:
+        free_rotor(q, Lb, inertia, half_dt)
+
+
+@jit
+def particle_close(vc, force_p, inv_mass, q, Lb, torque, half_dt, translates, rotates):
+    """The closing B of the particle."""
+    if translates:
+        kick(vc, force_p, inv_mass, half_dt)
+    if rotates:
+        torque_kick(q, Lb, torque, half_dt)
+
+
 def lab_angular_velocity(q: np.ndarray, L_body: np.ndarray, inertia: np.ndarray) -> np.ndarray:
     """omega_lab = R(q) (L_b / I)."""
     from vwsim.geometry.rotation import quat_to_matrix

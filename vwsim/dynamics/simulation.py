@@ -33,8 +33,8 @@ import numpy as np
 
 from vwsim._numba import jit
 from vwsim.config import Case
-from vwsim.dynamics.integrators import (drift, free_rotor, friction_noise, kick, lab_angular_velocity,
-                                        rotational_kinetic_energy, torque_kick, body_angular_momentum)
+from vwsim.dynamics.integrators import (body_angular_momentum, guarded_kick, lab_angular_velocity, particle_close,
+                                        particle_open, rotational_kinetic_energy, vertex_open)
 from vwsim.errors import CheckpointError, UnstableSimulationError
 from vwsim.geometry.build import cached_mesh_query
 from vwsim.geometry.flips import flip_topology
@@ -42,10 +42,12 @@ from vwsim.geometry.mc_flips import adhesion_flip_terms, mc_flip_topology
 from vwsim.geometry.quality import mesh_quality
 from vwsim.geometry.rotation import euler_vector_angles, quat_mul, quat_to_matrix
 from vwsim.geometry.topology import Topology, build_topology
-from vwsim.physics.adhesion import AdhesionModel, default_cutoff
+from vwsim.physics.adhesion import _NO_CSR, AdhesionModel, default_cutoff
 from vwsim.physics.local_area import uniform_reference_areas
 from vwsim.physics.membrane import membrane_model_for_case
 from vwsim.physics.tethers import mean_edge_length
+
+_NO_NOISE = np.zeros((1, 3))  # the noise argument of the integrator kernels at kT = 0 (not read)
 
 MAX_STEP_FRACTION = 0.25
 """A vertex moving more than this fraction of the mean edge length in one step is runaway."""
@@ -117,8 +119,11 @@ class Simulation:
         self.gamma_rot = par.gamma_rot
         self.c = np.asarray(center, dtype=np.float64).reshape(1, 3).copy()
         self.q = np.asarray(quaternion, dtype=np.float64).copy()
-        self.q /= np.linalg.norm(self.q)
-        self.q_initial = self.q.copy() if q_initial is None else np.asarray(q_initial, dtype=np.float64)
+        if q_initial is None:  # a fresh start; a restored q is kept to the bit (renormalising it is not idempotent)
+            self.q /= np.linalg.norm(self.q)
+            self.q_initial = self.q.copy()
+        else:
+            self.q_initial = np.asarray(q_initial, dtype=np.float64)
         if vc is None:
             vc = np.asarray(par.velocity, dtype=np.float64) if par.translates else np.zeros(3)
         self.vc = np.asarray(vc, dtype=np.float64).reshape(1, 3).copy()
@@ -233,8 +238,11 @@ class Simulation:
         t = self.topology
         self.e_membrane = self.membrane.add_forces(self.x, t, F)
         if self.adhesion is not None:
-            res = self.adhesion.energy_forces(self.x, t.faces, self.c[0], self.q, F, self.distance, self.closest,
-                                              edges=t.edges)
+            # the unchecked entry: these are the Simulation's own arrays, of the shapes it made
+            a = self.adhesion
+            nb = (t.vn_ptr, t.vn_idx) if a.quadrature == "edge_midpoints" else (_NO_CSR, _NO_CSR)
+            res = a._energy_forces(self.x, t.faces, _NO_CSR, _NO_CSR, *nb, self.c[0], self.q, F, self.distance,
+                                   self.closest)
             self.e_adh, self.e_umb = res.energy, res.energy_umbrella
             self.chi, self.contacts = res.wrapping_fraction, res.contact_vertices
             self.force_p = np.asarray(res.force_on_particle, dtype=np.float64).reshape(1, 3)
@@ -260,44 +268,27 @@ class Simulation:
         x, v = self.x, self.v
         thermal = self.kT > 0
         for _ in range(n_steps):
-            kick(v, self.forces, inv_m, h)
-            if translates:
-                kick(self.vc, self.force_p, inv_mp, h)
-            if rotates:
-                torque_kick(self.q, self.Lb, self.torque_p, h)
-            drift(x, v, h)
-            if translates:
-                drift(self.c, self.vc, h)
-            if rotates:
-                free_rotor(self.q, self.Lb, self.inertia, h)
-            friction_noise(v, self.decay_v, self.sigma_v, self.rng.standard_normal(x.shape) if thermal else v)
-            if translates:
-                friction_noise(self.vc, self.decay_p, self.sigma_p,
-                               self.rng.standard_normal((1, 3)) if thermal else self.vc)
-            if rotates:
-                self.Lb *= self.decay_r
-                if thermal:
-                    self.Lb += self.sigma_r * self.rng.standard_normal(3)
-            drift(x, v, h)
-            if translates:
-                drift(self.c, self.vc, h)
-            if rotates:
-                free_rotor(self.q, self.Lb, self.inertia, h)
+            if thermal:  # drawn in this order: vertices, particle translation, rotation
+                noise = self.rng.standard_normal(x.shape)
+                noise_p = self.rng.standard_normal((1, 3)) if translates else _NO_NOISE
+                noise_r = self.rng.standard_normal(3) if rotates else _NO_NOISE[0]
+            else:
+                noise, noise_p, noise_r = v, _NO_NOISE, _NO_NOISE[0]
+            vertex_open(x, v, self.forces, inv_m, h, self.decay_v, self.sigma_v, noise)
+            particle_open(self.c, self.vc, self.force_p, inv_mp, self.q, self.Lb, self.torque_p, self.inertia, h,
+                          self.decay_p, self.sigma_p, noise_p, self.decay_r, self.sigma_r, noise_r, translates,
+                          rotates)
             self.step_count += 1
             if flip_every and self.step_count % flip_every == 0:
                 self.flip_edges()
             self.compute_forces()
             if not math.isfinite(self.e_potential):
                 raise UnstableSimulationError(self.step_count, "the energy became non-finite")
-            if _max_speed2(v) > max_v2:
+            if guarded_kick(v, self.forces, inv_m, h, max_v2) > max_v2:
                 raise UnstableSimulationError(
                     self.step_count, f"runaway displacement: a vertex moved more than {MAX_STEP_FRACTION:g} "
                                      "mean edge lengths in one step")
-            kick(v, self.forces, inv_m, h)
-            if translates:
-                kick(self.vc, self.force_p, inv_mp, h)
-            if rotates:
-                torque_kick(self.q, self.Lb, self.torque_p, h)
+            particle_close(self.vc, self.force_p, inv_mp, self.q, self.Lb, self.torque_p, h, translates, rotates)
 
     def flip_edges(self) -> int:
         """One flip call between steps; returns the number of edges flipped.

@@ -141,8 +141,10 @@ class CaseMeshes:
 
 
 def build_vesicle_mesh(case: Case) -> tuple[np.ndarray, np.ndarray]:
-    """The starting vesicle mesh (before relaxation), from a shape name or a file."""
+    """The starting vesicle mesh (before relaxation), from a shape name or a file, its vertices
+    renumbered for memory locality (vwsim.geometry.ordering)."""
     from vwsim.geometry.checks import check_mesh, load_mesh
+    from vwsim.geometry.ordering import locality_order
     from vwsim.geometry.vesicle import build_vesicle
 
     ves = case.vesicle
@@ -150,9 +152,10 @@ def build_vesicle_mesh(case: Case) -> tuple[np.ndarray, np.ndarray]:
         path = case.resolve_path(ves.shape)
         V, F = load_mesh(path)
         check_mesh(V, F, str(path))
-        return V, F
-    payload = {"v": __version__, "shape": ves.shape, "n": ves.vertices, "area": ves.area}
-    m = _cached("vesicle", payload, _mesh(lambda: build_vesicle(ves.shape, ves.vertices, ves.area)))
+        return locality_order(V, F)[:2]
+    payload = {"v": __version__, "shape": ves.shape, "n": ves.vertices, "area": ves.area, "order": "morton"}
+    m = _cached("vesicle", payload,
+                _mesh(lambda: locality_order(*build_vesicle(ves.shape, ves.vertices, ves.area))[:2]))
     return m["vertices"], m["faces"]
 
 

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vwsim._numba import jit
+from vwsim._numba import jit, jit_parallel, prange
 from vwsim.errors import MeshError
 from vwsim.geometry.topology import build_topology
 
@@ -358,7 +358,10 @@ def _beyond_cutoff(px, py, pz, has_candidates, side, tri, tri_centre, tri_radius
     return d, qx, qy, qz, face, feat
 
 
-@jit
+_PARALLEL_MIN_POINTS = 256  # below this, two threads were slower than one (about 90 points at 2,562 vertices)
+
+
+@jit_parallel
 def cutoff_signed_distances(points, tri, tri_centre, tri_radius, normals, planes, near_origin, near_h,
                             near_shape, near_start, near_items, near_side, origin, h, shape, start, items, cutoff,
                             d_out, q_out, face_out, feature_out):
@@ -368,13 +371,33 @@ def cutoff_signed_distances(points, tri, tri_centre, tri_radius, normals, planes
     for a point outside and at least ``cutoff`` away. q_out gets the closest points (meaningful
     where d is finite). The closest triangle is searched among the candidates of the point's
     near-grid cell, then, only if none is within the cutoff, over the whole mesh.
+
+    The points are independent: two halves run as a prange (two cores) when there are at
+    least _PARALLEL_MIN_POINTS, each point's result the same whatever the thread count.
     """
-    # One call for all points, and no helper taking arrays in the loop: numba does not always
+    n = points.shape[0]
+    if n < _PARALLEL_MIN_POINTS:  # the same numbers, without the threads' start-up
+        _cutoff_range(points, 0, n, tri, tri_centre, tri_radius, normals, planes, near_origin, near_h, near_shape,
+                      near_start, near_items, near_side, origin, h, shape, start, items, cutoff, d_out, q_out,
+                      face_out, feature_out)
+        return
+    for t in prange(2):
+        _cutoff_range(points, 0 if t == 0 else n // 2, n // 2 if t == 0 else n, tri, tri_centre, tri_radius,
+                      normals, planes, near_origin, near_h, near_shape, near_start, near_items, near_side, origin,
+                      h, shape, start, items, cutoff, d_out, q_out, face_out, feature_out)
+
+
+@jit
+def _cutoff_range(points, lo, hi, tri, tri_centre, tri_radius, normals, planes, near_origin, near_h,
+                  near_shape, near_start, near_items, near_side, origin, h, shape, start, items, cutoff,
+                  d_out, q_out, face_out, feature_out):
+    """:func:`cutoff_signed_distances` for points lo..hi."""
+    # One call per range, and no helper taking arrays in the loop: numba does not always
     # inline, and an out-of-line call costs reference counting on each array argument.
     cut2 = cutoff * cutoff
     ox, oy, oz = near_origin[0], near_origin[1], near_origin[2]
     nx, ny, nz = near_shape[0], near_shape[1], near_shape[2]
-    for i in range(points.shape[0]):
+    for i in range(lo, hi):
         px, py, pz = points[i, 0], points[i, 1], points[i, 2]
         cell = _near_cell(px, py, pz, ox, oy, oz, near_h, nx, ny, nz)
         best2 = np.inf

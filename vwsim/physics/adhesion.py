@@ -65,7 +65,6 @@ _NO_CSR = np.empty(0, dtype=np.int64)  # vertex_faces not given: the area pass s
 _NO_AREA = np.empty(0, dtype=np.float64)  # area != "reference": A_i from the mesh
 VERTEX_AREAS = ("reference",) + AREAS
 QUADRATURES = ("auto", "edge_midpoints", "vertices")
-_NO_EDGES = np.empty((0, 2), dtype=np.int64)
 
 
 def default_cutoff(mean_edge_length: float, paper_cutoff: float = 0.05) -> float:
@@ -279,14 +278,16 @@ def _apply_distance_forces(contacts, grad, n_contact, slope, closest, c, forces)
 
 
 @jit
-def _assemble_midpoints(x, fixed_area, edges, dist, contacts, grad, n_contact, closest, c, U, rho, r_s, r_c,
+def _assemble_midpoints(x, fixed_area, nb_ptr, nb_idx, dist, contacts, grad, n_contact, closest, c, U, rho, r_s, r_c,
                         umb_k, umb_chi0, area_p, forces):
     """The edge-midpoint quadrature with fixed vertex areas a_i (quadrature="edge_midpoints"):
 
         E_adh = sum_i (a_i / 2) W(d_i) + sum_(i,j) w_ij V((d_i + d_j)/2) S(d_i) S(d_j),
         w_ij = (a_i + a_j) / 12,
 
-    the second sum over the edges whose two ends are contacts (d < r_c). The distance along
+    the second sum over the edges whose two ends are contacts (d < r_c), found through the
+    one-ring CSR (nb_ptr, nb_idx) of each contact (Topology.vn_ptr, vn_idx), each edge once
+    from its smaller end: only the contact patch is visited. The distance along
     an edge is interpolated linearly (exact for a straight edge over a flat face), so an
     unbound vertex next to a bound one is pulled in from twice the Morse range; the end
     switches S make each edge term vanish smoothly as either end leaves the cutoff. On a
@@ -303,18 +304,21 @@ def _assemble_midpoints(x, fixed_area, edges, dist, contacts, grad, n_contact, c
         wi, dwi = _switched_morse(dist[i], U, rho, r_s, r_c)
         energy += 0.5 * fixed_area[i] * wi
         slope[i] += 0.5 * fixed_area[i] * dwi
-    for e in range(edges.shape[0]):
-        i, j = edges[e, 0], edges[e, 1]
-        di, dj = dist[i], dist[j]
-        if not (di < r_c and dj < r_c):
-            continue
-        weight = (fixed_area[i] + fixed_area[j]) / 12.0
-        v, dv = _morse(0.5 * (di + dj), U, rho)
-        si, dsi = _switch(di, r_s, r_c)
-        sj, dsj = _switch(dj, r_s, r_c)
-        energy += weight * v * si * sj
-        slope[i] += weight * (0.5 * dv * si * sj + v * dsi * sj)
-        slope[j] += weight * (0.5 * dv * si * sj + v * si * dsj)
+    for n in range(n_contact):
+        i = contacts[n]
+        di = dist[i]
+        for k in range(nb_ptr[i], nb_ptr[i + 1]):
+            j = nb_idx[k]
+            dj = dist[j]
+            if j < i or not dj < r_c:
+                continue
+            weight = (fixed_area[i] + fixed_area[j]) / 12.0
+            v, dv = _morse(0.5 * (di + dj), U, rho)
+            si, dsi = _switch(di, r_s, r_c)
+            sj, dsj = _switch(dj, r_s, r_c)
+            energy += weight * v * si * sj
+            slope[i] += weight * (0.5 * dv * si * sj + v * dsi * sj)
+            slope[j] += weight * (0.5 * dv * si * sj + v * si * dsj)
     chi = energy / (-U * area_p)
     energy_umb = 0.5 * umb_k * (chi - umb_chi0) ** 2
     scale = 1.0 - umb_k * (chi - umb_chi0) / (U * area_p)
@@ -326,7 +330,7 @@ def _assemble_midpoints(x, fixed_area, edges, dist, contacts, grad, n_contact, c
 
 
 @jit
-def _assemble(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, dist, contacts, grad, n_contact, closest, c, U, rho, r_s, r_c,
+def _assemble(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, dist, contacts, grad, n_contact, closest, c, U, rho, r_s, r_c,
               umb_k, umb_chi0, area_p, forces):
     """Energy and exact forces from the contacts (dist < r_c) and their grad_x d (compact).
 
@@ -338,8 +342,8 @@ def _assemble(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, dist, contac
     the vertex forces into ``forces``; returns (E_adh, E_umb, F_p, tau).
     """
     nv = x.shape[0]
-    if edges.shape[0] > 0:
-        return _assemble_midpoints(x, fixed_area, edges, dist, contacts, grad, n_contact, closest, c, U, rho,
+    if nb_ptr.shape[0] > 0:
+        return _assemble_midpoints(x, fixed_area, nb_ptr, nb_idx, dist, contacts, grad, n_contact, closest, c, U, rho,
                                    r_s, r_c, umb_k, umb_chi0, area_p, forces)
     w = np.zeros(nv)  # W(d_i) at the contacts, 0 elsewhere: the weights of sum_i w_i A_i
     dw = np.empty(n_contact)
@@ -379,12 +383,12 @@ def _assemble(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, dist, contac
 
 
 @jit
-def _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, near, n_near, d_near, body, q_body, n_body, c, R, U, rho, r_s,
+def _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body, n_body, c, R, U, rho, r_s,
             r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
     """_lab_contacts then _assemble; returns (E_adh, E_umb, n_contact, F_p, tau)."""
     contacts, grad, n_contact = _lab_contacts(near, n_near, d_near, body, q_body, n_body, c, R, r_c, dist,
                                               closest)
-    energy, energy_umb, force_p, torque = _assemble(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, dist, contacts, grad,
+    energy, energy_umb, force_p, torque = _assemble(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, dist, contacts, grad,
                                                     n_contact, closest, c, U, rho, r_s, r_c, umb_k, umb_chi0,
                                                     area_p, forces)
     return energy, energy_umb, n_contact, force_p, torque
@@ -394,7 +398,7 @@ def _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, near, n_near, 
 
 
 @jit
-def _vertex_to_surface(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, c, R, sphere_centre, sphere_radius, tri, tri_centre,
+def _vertex_to_surface(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, c, R, sphere_centre, sphere_radius, tri, tri_centre,
                        tri_radius, normals, planes, near_origin, near_h, near_shape, near_start, near_items,
                        near_side, origin, h, shape, start, items, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
     """Signed closest-point distances to the particle mesh (queried in the body frame)."""
@@ -415,12 +419,12 @@ def _vertex_to_surface(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, c, 
         if d_near[m] == 0.0:
             n_body[m, 0], n_body[m, 1], n_body[m, 2] = (normals[face[m], feat[m], 0], normals[face[m], feat[m], 1],
                                                         normals[face[m], feat[m], 2])
-    return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, near, n_near, d_near, body, q_body, n_body, c, R, U, rho,
+    return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body, n_body, c, R, U, rho,
                    r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest)
 
 
 @jit
-def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, c, R, sphere_centre, sphere_radius, pverts, pnormals,
+def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, c, R, sphere_centre, sphere_radius, pverts, pnormals,
                       origin, h, shape, start, items, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
     """Mutual-nearest vertex bonds (paper's Appendix), re-identified at every call.
 
@@ -489,12 +493,12 @@ def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, c, R
             d_near[m] = -bond[m] if inside[m] else bond[m]
             q_body[m, 0], q_body[m, 1], q_body[m, 2] = pverts[j, 0], pverts[j, 1], pverts[j, 2]
             n_body[m, 0], n_body[m, 1], n_body[m, 2] = pnormals[j, 0], pnormals[j, 1], pnormals[j, 2]
-    return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, near, n_near, d_near, body, q_body, n_body, c, R, U, rho,
+    return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body, n_body, c, R, U, rho,
                    r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest)
 
 
 @jit
-def _analytic_sphere(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, c, radius, U, rho, r_s, r_c, umb_k, umb_chi0, area_p,
+def _analytic_sphere(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, c, radius, U, rho, r_s, r_c, umb_k, umb_chi0, area_p,
                      forces, dist, closest):
     """d = |x - c| - R for the ideal sphere; the reactions act on the sphere, along x - c, so
     they pass through c (no torque)."""
@@ -513,7 +517,7 @@ def _analytic_sphere(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, c, ra
             for k in range(3):
                 n_body[m, k] = body[m, k] / r
                 q_body[m, k] = radius * n_body[m, k]
-    return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, edges, near, n_near, d_near, body, q_body, n_body, c, R, U, rho,
+    return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body, n_body, c, R, U, rho,
                    r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest)
 
 
@@ -530,6 +534,17 @@ class AdhesionResult:
     contact_vertices: int       # vertices with d_i < r_c
     force_on_particle: np.ndarray   # (3,) F_p = -dE/dc (umbrella included)
     torque_on_particle: np.ndarray  # (3,) tau = sum (C_i - c) x F_p,i (umbrella included)
+
+
+def neighbour_csr(edges: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """The one-ring CSR (ptr, idx) of each vertex from an (E, 2) edge list, each edge listed
+    under both ends, neighbours in edge order (as Topology.vn_ptr, vn_idx)."""
+    keys = np.concatenate([edges[:, 0], edges[:, 1]])
+    vals = np.concatenate([edges[:, 1], edges[:, 0]])
+    order = np.argsort(keys, kind="stable")
+    ptr = np.zeros(n_vertices + 1, dtype=np.int64)
+    np.cumsum(np.bincount(keys, minlength=n_vertices), out=ptr[1:])
+    return ptr, np.ascontiguousarray(vals[order], dtype=np.int64)
 
 
 def _positive(key, value):
@@ -685,16 +700,23 @@ class AdhesionModel:
                 raise ValueError("vertex_faces is not a CSR: vf_ptr must run from 0 to len(vf_idx)")
         if self._fixed_area.shape[0] not in (0, nv):
             raise ValueError(f"reference_areas has {self._fixed_area.shape[0]} entries for {nv} vertices")
-        edge_list = _NO_EDGES
+        nb_ptr = nb_idx = _NO_CSR
         if self.quadrature == "edge_midpoints":
-            if edges is None:  # derived from the faces (the Simulation passes Topology.edges)
+            if edges is None:  # derived from the faces
                 pairs = np.sort(np.asarray(faces)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
                 edges = np.ascontiguousarray(np.unique(pairs, axis=0), dtype=np.int64)
             _require("edges", edges, (edges.shape[0] if isinstance(edges, np.ndarray) else -1, 2), np.int64)
             if edges.shape[0] and (edges.min() < 0 or edges.max() >= nv):
                 raise ValueError("edges index vertices out of range")
-            edge_list = edges
-        mesh = (x, faces, vf_ptr, vf_idx, self._voronoi, self._fixed_area, edge_list)
+            nb_ptr, nb_idx = neighbour_csr(edges, nv)
+        return self._energy_forces(x, faces, vf_ptr, vf_idx, nb_ptr, nb_idx, c, q, forces_out, dist, closest)
+
+    def _energy_forces(self, x, faces, vf_ptr, vf_idx, nb_ptr, nb_idx, c, q, forces_out, dist,
+                       closest) -> AdhesionResult:
+        """``energy_forces`` on arguments already checked (the Simulation's own arrays, every
+        step): the kernels only. (nb_ptr, nb_idx): the one-ring CSR of every vertex
+        (Topology.vn_ptr, vn_idx) for the edge-midpoint quadrature, else empty."""
+        mesh = (x, faces, vf_ptr, vf_idx, self._voronoi, self._fixed_area, nb_ptr, nb_idx)
         args = (self.U, self.rho, self.r_switch, self.cutoff, self.umbrella_k, self.umbrella_chi0,
                 self.particle_area, forces_out, dist, closest)
         if self.scheme == "vertex_to_surface":

@@ -9,7 +9,7 @@ Force on vertex a of face f: -dE_a/dA * dA_f/dx_a, with
     dE_a/dA = kappa_a (1 - A_t^2 / A^2)     (the 1/A makes this differ from 2 kappa_a (A - A_t)/A)
     dA_f/dx_a = n_f x (x_c - x_b) / 2        (n_f the unit outward normal; cyclic in a, b, c)
 
-For speed the term is evaluated inside ``vwsim.physics.bending._membrane_kernel``, which
+For speed the term is evaluated inside ``vwsim.physics.membrane_kernel._membrane_kernel``, which
 computes bending, area and volume in the same passes over the mesh; this module holds the
 formula (``_area_penalty``) and the public function, which runs that same kernel with the
 other terms switched off, so the tested code is the code the run loop runs. The argument
@@ -43,7 +43,7 @@ def area_energy_forces(vertices, faces, kappa_a: float, area_target: float, forc
     Returns (energy, forces).
     """
     # imported here because bending.py imports _area_penalty from this module
-    from vwsim.physics.bending import _run_membrane_kernel
+    from vwsim.physics.membrane_kernel import _run_membrane_kernel
 
     kappa_a = _check_scalar("kappa_a", kappa_a, nonnegative=True)
     area_target = _check_scalar("area_target", area_target, positive=True)

@@ -1,20 +1,18 @@
 """All membrane terms of a case in one object: bending, global area and volume, local area, tethers.
 
 E_membrane = E_bend + E_a + E_v + E_loc + E_tether (formulas in vwsim.physics.bending,
-.area, .volume, .local_area, .tethers). The simulation and the shape relaxer both use
-this, so they integrate exactly the same energy.
+.area, .volume, .local_area with the Voronoi vertex area, .tethers), evaluated together by
+vwsim.physics.membrane_kernel. The simulation and the shape relaxer both use this, so
+they integrate exactly the same energy.
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from vwsim.geometry.topology import Topology
-from vwsim.physics.bending import MembraneScratch, _membrane_kernel
-from vwsim.physics.local_area import _local_area_energy_forces_membrane
-from vwsim.physics.tethers import _tether_energy_forces
+from vwsim.physics.membrane_kernel import MembraneScratch, _membrane_kernel
 
 
 @dataclass
@@ -45,9 +43,7 @@ class MembraneModel:
         self.k_tether, self.tether_min, self.tether_max = float(k_tether), float(tether_min), float(tether_max)
         # E = 3V - 6 and F = 2V - 4 are fixed by the vertex count: flips never resize these
         self.scratch = MembraneScratch.for_topology(topology)
-        self._scratch_args = tuple(getattr(self.scratch, f.name) for f in dataclasses.fields(self.scratch))
-        # work arrays of the local-area kernel: vertex areas, then dE/dA_i; per-face frames
-        self._local_area_args = (np.zeros(topology.n_vertices), np.zeros((topology.n_faces, 7)))
+        self._scratch_args = self.scratch.arrays()
 
     @property
     def vertex_H(self) -> np.ndarray:
@@ -55,18 +51,14 @@ class MembraneModel:
         return self.scratch.vertex_H
 
     def add_forces(self, x: np.ndarray, topology: Topology, forces: np.ndarray) -> MembraneEnergies:
-        s = self.scratch
+        """Add -grad E_membrane into ``forces`` (Nv, 3); return the terms' energies."""
         _membrane_kernel(x, topology.faces, topology.edges, topology.edge_faces, topology.face_edges,
                          self.kappa_b, self.H0, self.kappa_a, self.area_target, self.kappa_v, self.volume_target,
+                         self.k_local_area, self.reference_areas, self.k_tether, self.tether_min, self.tether_max,
                          forces, *self._scratch_args)
-        # after _membrane_kernel, whose face areas |N_f| (s.face_normal) the local-area kernel reads
-        e_loc = _local_area_energy_forces_membrane(x, topology.faces, s.face_normal, self.k_local_area,
-                                                   self.reference_areas, forces, *self._local_area_args) \
-            if self.k_local_area > 0 else 0.0
-        e_teth = _tether_energy_forces(x, topology.edges, self.k_tether, self.tether_min, self.tether_max, forces) \
-            if self.k_tether > 0 else 0.0
-        e = s.energies
-        return MembraneEnergies(float(e[0]), float(e[1]), float(e[2]), e_loc, e_teth, float(e[3]), float(e[4]))
+        e = self.scratch.energies
+        return MembraneEnergies(float(e[0]), float(e[1]), float(e[2]), float(e[5]), float(e[6]), float(e[3]),
+                                float(e[4]))
 
 
 def membrane_model_for_case(case, topology: Topology, reference_areas, tether_bounds,

@@ -38,6 +38,17 @@ DEFAULT_L_MAX_FACTOR = 1.4
 
 
 @jit
+def _tether_stretch(length, l_min, l_max):
+    """How far ``length`` lies outside [l_min, l_max]: l - l_max above, l - l_min below, else
+    0; V = k stretch^2 and V'(l) = 2 k stretch."""
+    if length > l_max:
+        return length - l_max
+    if length < l_min:
+        return length - l_min
+    return 0.0
+
+
+@jit
 def _tether_energy_forces(vertices, edges, k, l_min, l_max, forces):
     """Add -grad E_tether into ``forces`` (N, 3) and return E_tether (see module docstring).
 
@@ -51,11 +62,8 @@ def _tether_energy_forces(vertices, edges, k, l_min, l_max, forces):
         dy = vertices[i, 1] - vertices[j, 1]
         dz = vertices[i, 2] - vertices[j, 2]
         length = np.sqrt(dx * dx + dy * dy + dz * dz)
-        if length > l_max:
-            stretch = length - l_max
-        elif length < l_min:
-            stretch = length - l_min
-        else:
+        stretch = _tether_stretch(length, l_min, l_max)
+        if stretch == 0.0:
             continue
         energy += k * stretch * stretch
         if length == 0.0:

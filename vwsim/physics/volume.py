@@ -14,7 +14,7 @@ face gives 1/6 sum_f x_b x x_c; on a closed mesh the two are identical, and the 
 does not depend on where the origin is, so it rounds better far from it.)
 The penalty assumes V > 0: an inverted or collapsed mesh is for the run loop's guards.
 
-As for the area term, the kernel is ``vwsim.physics.bending._membrane_kernel``; this module
+As for the area term, the kernel is ``vwsim.physics.membrane_kernel._membrane_kernel``; this module
 holds the formula (``_volume_penalty``), the target volume and the public function.
 """
 import math
@@ -55,7 +55,7 @@ def volume_energy_forces(vertices, faces, kappa_v: float, volume_target: float, 
     Returns (energy, forces).
     """
     # imported here because bending.py imports _volume_penalty from this module
-    from vwsim.physics.bending import _run_membrane_kernel
+    from vwsim.physics.membrane_kernel import _run_membrane_kernel
 
     kappa_v = _check_scalar("kappa_v", kappa_v, nonnegative=True)
     volume_target = _check_scalar("volume_target", volume_target, positive=True)

@@ -1,0 +1,412 @@
+"""The fused membrane kernel: every membrane term's energy and exact force in five passes.
+
+E = E_bend + E_a + E_v + E_loc + E_tether, each term's formula in its own module
+(vwsim.physics.bending, .area, .volume, .local_area with the Voronoi vertex area,
+.tethers). They share their geometry: the face area vectors feed bending, area, volume
+and the Voronoi areas; the cotangents of the bending force pass are the local-area
+kernel's; the edge lengths of the dihedral pass are the tethers'. So the run evaluates
+them together, passing over the mesh once per stage instead of once per term:
+
+1. faces: area vectors N_f, A and V, barycentric and Voronoi vertex areas;
+2. edges: dihedral angles theta_e, integrated curvature M_i, tether walls;
+3. vertices: H_i, E_bend, E_loc and the per-vertex weights of the force pass;
+4. faces: every force, as alpha N + beta e0 + gamma e1 per corner;
+5. vertices: chunk 1's forces added to chunk 0's.
+
+Two cores. Each pass is cut into ``CHUNKS`` = 2 fixed halves (of the faces, edges or
+vertices) run as a ``prange``: chunk 0 scatters into the output arrays, chunk 1 into its
+own copies, which pass 3 and pass 5 add in. The split does not depend on the number of
+threads, so one thread and two give the same bits, and a resumed run on another machine
+continues the same trajectory. The halves of the faces are far apart on the mesh in
+index order only roughly, which costs nothing: chunk 1's copies are whole arrays.
+"""
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from vwsim._numba import jit, jit_parallel, prange
+from vwsim.errors import MeshError
+from vwsim.geometry.topology import Topology, build_topology
+from vwsim.physics.area import _area_penalty, _as_forces, _as_positions
+from vwsim.physics.bending import _atan2
+from vwsim.physics.tethers import _tether_stretch
+from vwsim.physics.volume import _volume_penalty
+
+CHUNKS = 2
+"""Fixed number of chunks of each pass (see the module docstring)."""
+
+N_ENERGIES = 7
+"""energies[:] = (E_bend, E_a, E_v, A, V, E_loc, E_tether)."""
+
+
+@jit
+def _zero(a):
+    for i in range(a.shape[0]):
+        a[i] = 0.0
+
+
+@jit
+def _face_pass(x, faces, lo, hi, face_normal, bary, voronoi, sums):
+    """Faces lo..hi: N_f into face_normal (|N_f| = 2 A_f in column 3); A_f / 3 into ``bary``
+    and the Voronoi corner areas into ``voronoi`` (scattered, +=); sums[0:2] = (2 A, 6 V)
+    of the range."""
+    area2 = 0.0
+    vol6 = 0.0
+    for f in range(lo, hi):
+        a = np.uint64(faces[f, 0])
+        b = np.uint64(faces[f, 1])
+        c = np.uint64(faces[f, 2])
+        ux = x[b, 0] - x[a, 0]  # e2 of the local-area docstring
+        uy = x[b, 1] - x[a, 1]
+        uz = x[b, 2] - x[a, 2]
+        vx = x[c, 0] - x[a, 0]  # -e1
+        vy = x[c, 1] - x[a, 1]
+        vz = x[c, 2] - x[a, 2]
+        nx = uy * vz - uz * vy
+        ny = uz * vx - ux * vz
+        nz = ux * vy - uy * vx
+        nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+        face_normal[f, 0] = nx
+        face_normal[f, 1] = ny
+        face_normal[f, 2] = nz
+        face_normal[f, 3] = nn
+        area2 += nn
+        # x_a . (x_b x x_c) = x_a . N_f
+        vol6 += x[a, 0] * nx + x[a, 1] * ny + x[a, 2] * nz
+        third = nn * (1.0 / 6.0)  # A_f / 3
+        bary[a] += third
+        bary[b] += third
+        bary[c] += third
+        # Voronoi: corner m gets (L_{m+1} c_{m+1} + L_{m+2} c_{m+2}) / 8, c_m = cot(angle m),
+        # L_m the squared length of the edge opposite m: |N| c_a = u.v, |N| c_b = u.u - u.v,
+        # |N| c_c = v.v - u.v, and L_a = |v - u|^2, L_b = v.v, L_c = u.u
+        uu = ux * ux + uy * uy + uz * uz
+        vv = vx * vx + vy * vy + vz * vz
+        uv = ux * vx + uy * vy + uz * vz
+        k8 = 0.125 / nn
+        ta = (uu + vv - 2.0 * uv) * uv * k8
+        tb = vv * (uu - uv) * k8
+        tc = uu * (vv - uv) * k8
+        voronoi[a] += tb + tc
+        voronoi[b] += tc + ta
+        voronoi[c] += ta + tb
+    sums[0] = area2
+    sums[1] = vol6
+
+
+@jit
+def _edge_pass(x, edges, edge_faces, lo, hi, face_normal, edge_theta_over_l, edge_work, curvature,
+               k_tether, l_min, l_max, forces, sums):
+    """Edges lo..hi: theta_e / l_e and (sin, cos) |N0||N1| and l_e of the dihedral; l_e theta_e
+    / 4 into ``curvature`` at both ends (+=); the tether walls' force into ``forces`` (+=)
+    and sums[2] = their energy."""
+    for e in range(lo, hi):
+        i = np.uint64(edges[e, 0])
+        j = np.uint64(edges[e, 1])
+        f0 = np.uint64(edge_faces[e, 0])
+        f1 = np.uint64(edge_faces[e, 1])
+        ex = x[j, 0] - x[i, 0]
+        ey = x[j, 1] - x[i, 1]
+        ez = x[j, 2] - x[i, 2]
+        le = math.sqrt(ex * ex + ey * ey + ez * ez)
+        inv_l = 1.0 / le
+        ax = face_normal[f0, 0]
+        ay = face_normal[f0, 1]
+        az = face_normal[f0, 2]
+        bx = face_normal[f1, 0]
+        by = face_normal[f1, 1]
+        bz = face_normal[f1, 2]
+        # f0 runs i -> j, so sin(theta) > 0 where the surface is convex
+        edge_work[e, 0] = ((ay * bz - az * by) * ex + (az * bx - ax * bz) * ey
+                           + (ax * by - ay * bx) * ez) * inv_l
+        edge_work[e, 1] = ax * bx + ay * by + az * bz
+        edge_work[e, 2] = le
+        edge_theta_over_l[e] = inv_l
+    # atan2 in a loop of its own: kept apart, each loop's dependency chain is short enough
+    # for the CPU to overlap iterations (fused, the edge pass was 1.2x slower)
+    for e in range(lo, hi):
+        theta = _atan2(edge_work[e, 0], edge_work[e, 1])
+        edge_theta_over_l[e] *= theta
+        m = 0.25 * edge_work[e, 2] * theta
+        curvature[np.uint64(edges[e, 0])] += m
+        curvature[np.uint64(edges[e, 1])] += m
+    e_tether = 0.0
+    if k_tether > 0.0:
+        for e in range(lo, hi):
+            le = edge_work[e, 2]
+            stretch = _tether_stretch(le, l_min, l_max)
+            if stretch == 0.0:
+                continue
+            e_tether += k_tether * stretch * stretch
+            if le == 0.0:
+                continue
+            i = np.uint64(edges[e, 0])
+            j = np.uint64(edges[e, 1])
+            # F_i = -V'(l) (x_i - x_j) / l
+            scale = 2.0 * k_tether * stretch / le
+            for d in range(3):
+                g = scale * (x[j, d] - x[i, d])
+                forces[i, d] += g
+                forces[j, d] -= g
+    sums[2] = e_tether
+
+
+@jit
+def _vertex_pass(lo, hi, kappa_b, H0, k_loc, reference_areas, vertex_area, vertex_H, vertex_voronoi,
+                 chunk_vertex, vertex_work, sums):
+    """Vertices lo..hi: add chunk 1's sums into chunk 0's arrays, H_i = M_i / A_i, the force
+    pass's per-vertex weights (kappa_b (H_i - H0), kappa_b (H_i^2 - H0^2) / 3, dE_loc/dA_i)
+    and sums[3:5] = the range's sum (H_i - H0)^2 A_i and sum (A_i - A_i0)^2 / A_i0."""
+    h0sq = H0 * H0
+    k2 = 2.0 * k_loc
+    bend = 0.0
+    loc = 0.0
+    for i in range(lo, hi):
+        area = vertex_area[i] + chunk_vertex[0, i]
+        vor = vertex_voronoi[i] + chunk_vertex[1, i]
+        h = (vertex_H[i] + chunk_vertex[2, i]) / area
+        vertex_area[i] = area
+        vertex_voronoi[i] = vor
+        vertex_H[i] = h
+        d = h - H0
+        bend += d * d * area
+        vertex_work[i, 0] = kappa_b * d
+        vertex_work[i, 1] = kappa_b * (h * h - h0sq) / 3.0
+        strain = (vor - reference_areas[i]) / reference_areas[i]
+        loc += (vor - reference_areas[i]) * strain
+        vertex_work[i, 2] = k2 * strain
+    sums[3] = bend
+    sums[4] = loc
+
+
+@jit
+def _force_pass(x, faces, face_edges, lo, hi, face_normal, edge_theta_over_l, vertex_work, g_a, g_v, forces):
+    """Faces lo..hi: -grad E into ``forces`` (+=).
+
+    Face f = (a, b, c), edge vectors e0 = x_c - x_b, e1 = x_a - x_c (e2 = -e0 - e1),
+    N = e0 x e1. The gradient at each corner is alpha N + beta e0 + gamma e1: the in-plane
+    vectors N x e_k of grad A_f are expanded with (e0 x e1) x e0 = |e0|^2 e1 - (e0.e1) e0
+    and cyclically; an edge m whose length gradient enters with weight T_m (the dihedral's
+    l_e term and the Voronoi areas' spring factor h_m, vwsim.physics.local_area) pulls its
+    ends together as T_m e_m.
+    """
+    gv6 = g_v / 6.0  # grad V = 1/6 sum_f N_f at each corner
+    for f in range(lo, hi):
+        a = np.uint64(faces[f, 0])
+        b = np.uint64(faces[f, 1])
+        c = np.uint64(faces[f, 2])
+        ua = vertex_work[a, 0]
+        ub = vertex_work[b, 0]
+        uc = vertex_work[c, 0]
+        # c_k = u_{k+1} + u_{k+2} of the edge opposite corner k, and t_k = c_k theta_k /
+        # (2 l_k): half that edge's length gradient, the other half from its other face
+        c0 = ub + uc
+        c1 = uc + ua
+        c2 = ua + ub
+        t0 = 0.5 * c0 * edge_theta_over_l[np.uint64(face_edges[f, 0])]
+        t1 = 0.5 * c1 * edge_theta_over_l[np.uint64(face_edges[f, 1])]
+        t2 = 0.5 * c2 * edge_theta_over_l[np.uint64(face_edges[f, 2])]
+        e0x = x[c, 0] - x[b, 0]
+        e0y = x[c, 1] - x[b, 1]
+        e0z = x[c, 2] - x[b, 2]
+        e1x = x[a, 0] - x[c, 0]
+        e1y = x[a, 1] - x[c, 1]
+        e1z = x[a, 2] - x[c, 2]
+        p00 = e0x * e0x + e0y * e0y + e0z * e0z
+        p11 = e1x * e1x + e1y * e1y + e1z * e1z
+        p01 = e0x * e1x + e0y * e1y + e0z * e1z
+        # D_k = |N| cot(angle at corner k)
+        da = p11 + p01
+        db = p00 + p01
+        dc = -p01
+        inv_n = 1.0 / face_normal[f, 3]
+        inv_n2 = inv_n * inv_n
+        # dihedral part: N / |N|^2 times D_{k+1} (c_{k+2} - c_k) + D_{k+2} (c_{k+1} - c_k)
+        alpha_a = inv_n2 * (db * (c2 - c0) + dc * (c1 - c0)) + gv6
+        alpha_b = inv_n2 * (dc * (c0 - c1) + da * (c2 - c1)) + gv6
+        # (d_f + dE_a/dA) grad A_f, grad A_f = N x e_k / (2 |N|) at corner k
+        w = (0.5 * g_a - vertex_work[a, 1] - vertex_work[b, 1] - vertex_work[c, 1]) * inv_n
+        # local area: the spring factors h_m of sum_k s_k A_k^Voronoi (local_area docstring),
+        # from w_m = s_{m+1} + s_{m+2}, C_m = c_m / 4 and u_m = w_m L_m / (4 |N|)
+        sa = vertex_work[a, 2]
+        sb = vertex_work[b, 2]
+        sc = vertex_work[c, 2]
+        w0 = sb + sc
+        w1 = sc + sa
+        w2 = sa + sb
+        q = 0.25 * inv_n
+        cq0 = da * q
+        cq1 = db * q
+        cq2 = dc * q
+        u0 = w0 * p00 * q
+        u1 = w1 * p11 * q
+        u2 = w2 * (p00 + p11 + 2.0 * p01) * q
+        qq = 8.0 * (u0 * cq0 + u1 * cq1 + u2 * cq2)
+        half = 0.5 * (u0 + u1 + u2)
+        s0 = t0 + (w0 - qq) * cq0 + (half - u0)
+        s1 = t1 + (w1 - qq) * cq1 + (half - u1)
+        s2 = t2 + (w2 - qq) * cq2 + (half - u2)
+        beta_a = -w * p01 + s2
+        gamma_a = w * p00 + s1 + s2
+        beta_b = -w * p11 - s0 - s2
+        gamma_b = w * p01 - s2
+        # the in-plane and dihedral parts sum to zero over the corners; the volume part doesn't
+        alpha_c = 3.0 * gv6 - alpha_a - alpha_b
+        beta_c = -beta_a - beta_b
+        gamma_c = -gamma_a - gamma_b
+        nx = face_normal[f, 0]
+        ny = face_normal[f, 1]
+        nz = face_normal[f, 2]
+        forces[a, 0] -= alpha_a * nx + beta_a * e0x + gamma_a * e1x
+        forces[a, 1] -= alpha_a * ny + beta_a * e0y + gamma_a * e1y
+        forces[a, 2] -= alpha_a * nz + beta_a * e0z + gamma_a * e1z
+        forces[b, 0] -= alpha_b * nx + beta_b * e0x + gamma_b * e1x
+        forces[b, 1] -= alpha_b * ny + beta_b * e0y + gamma_b * e1y
+        forces[b, 2] -= alpha_b * nz + beta_b * e0z + gamma_b * e1z
+        forces[c, 0] -= alpha_c * nx + beta_c * e0x + gamma_c * e1x
+        forces[c, 1] -= alpha_c * ny + beta_c * e0y + gamma_c * e1y
+        forces[c, 2] -= alpha_c * nz + beta_c * e0z + gamma_c * e1z
+
+
+@jit_parallel
+def _membrane_kernel(x, faces, edges, edge_faces, face_edges,
+                     kappa_b, H0, kappa_a, area_target, kappa_v, volume_target,
+                     k_loc, reference_areas, k_tether, l_min, l_max,
+                     forces, vertex_area, vertex_H, face_normal, edge_theta_over_l, edge_work,
+                     vertex_work, vertex_voronoi, chunk_vertex, chunk_forces, chunk_sums, energies):
+    """Add every membrane term's force into ``forces`` (Nv, 3); return their total energy.
+
+    Topology arrays as in vwsim.geometry.topology (faces must index vertices in [0, Nv));
+    moduli and targets as in the term modules (a zero modulus switches its term off);
+    reference_areas (Nv,) > 0 the local-area reference A_i0. The scratch arrays
+    (``MembraneScratch``, in this order) are overwritten; on return they hold
+    ``vertex_area`` (Nv,) barycentric A_i, ``vertex_H`` (Nv,) mean curvature H_i,
+    ``face_normal`` (F, 4) outward area vector N_f with |N_f| = 2 A_f in column 3,
+    ``edge_theta_over_l`` (E,) theta_e / l_e, ``edge_work`` (E, 3) the dihedral's sine and
+    cosine times |N0||N1| and l_e, ``vertex_work`` (Nv, 3) kappa_b (H_i - H0),
+    kappa_b (H_i^2 - H0^2) / 3 and dE_loc/dA_i, ``vertex_voronoi`` (Nv,) the Voronoi A_i,
+    and ``energies`` (7,) = (E_bend, E_a, E_v, A, V, E_loc, E_tether); ``chunk_vertex``
+    (3, Nv), ``chunk_forces`` (Nv, 3) and ``chunk_sums`` (2, 8) are chunk 1's accumulators.
+    Nothing is allocated.
+    """
+    nv = x.shape[0]
+    nf = faces.shape[0]
+    ne = edges.shape[0]
+    for t in prange(CHUNKS):
+        if t == 0:
+            _zero(vertex_area)
+            _zero(vertex_voronoi)
+            _face_pass(x, faces, 0, nf // 2, face_normal, vertex_area, vertex_voronoi, chunk_sums[0])
+        else:
+            _zero(chunk_vertex[0])
+            _zero(chunk_vertex[1])
+            _face_pass(x, faces, nf // 2, nf, face_normal, chunk_vertex[0], chunk_vertex[1], chunk_sums[1])
+    for t in prange(CHUNKS):
+        if t == 0:
+            _zero(vertex_H)
+            _edge_pass(x, edges, edge_faces, 0, ne // 2, face_normal, edge_theta_over_l, edge_work, vertex_H,
+                       k_tether, l_min, l_max, forces, chunk_sums[0])
+        else:
+            _zero(chunk_vertex[2])
+            for i in range(nv):
+                chunk_forces[i, 0] = 0.0
+                chunk_forces[i, 1] = 0.0
+                chunk_forces[i, 2] = 0.0
+            _edge_pass(x, edges, edge_faces, ne // 2, ne, face_normal, edge_theta_over_l, edge_work,
+                       chunk_vertex[2], k_tether, l_min, l_max, chunk_forces, chunk_sums[1])
+    for t in prange(CHUNKS):
+        lo = 0 if t == 0 else nv // 2
+        hi = nv // 2 if t == 0 else nv
+        _vertex_pass(lo, hi, kappa_b, H0, k_loc, reference_areas, vertex_area, vertex_H, vertex_voronoi,
+                     chunk_vertex, vertex_work, chunk_sums[t])
+
+    s0 = chunk_sums[0]
+    s1 = chunk_sums[1]
+    area = 0.5 * (s0[0] + s1[0])
+    volume = (s0[1] + s1[1]) / 6.0
+    e_bend = 2.0 * kappa_b * (s0[3] + s1[3])
+    e_loc = k_loc * (s0[4] + s1[4])
+    e_tether = s0[2] + s1[2]
+    e_a, g_a = _area_penalty(area, kappa_a, area_target)
+    e_v, g_v = _volume_penalty(volume, kappa_v, volume_target)
+    energies[0] = e_bend
+    energies[1] = e_a
+    energies[2] = e_v
+    energies[3] = area
+    energies[4] = volume
+    energies[5] = e_loc
+    energies[6] = e_tether
+
+    for t in prange(CHUNKS):
+        if t == 0:
+            _force_pass(x, faces, face_edges, 0, nf // 2, face_normal, edge_theta_over_l, vertex_work, g_a, g_v,
+                        forces)
+        else:
+            _force_pass(x, faces, face_edges, nf // 2, nf, face_normal, edge_theta_over_l, vertex_work, g_a, g_v,
+                        chunk_forces)
+    for t in prange(CHUNKS):
+        lo = 0 if t == 0 else nv // 2
+        hi = nv // 2 if t == 0 else nv
+        for i in range(lo, hi):
+            forces[i, 0] += chunk_forces[i, 0]
+            forces[i, 1] += chunk_forces[i, 1]
+            forces[i, 2] += chunk_forces[i, 2]
+    return e_bend + e_a + e_v + e_loc + e_tether
+
+
+@dataclass(frozen=True)
+class MembraneScratch:
+    """Preallocated work arrays of ``_membrane_kernel`` for one mesh (see its docstring)."""
+
+    vertex_area: np.ndarray
+    vertex_H: np.ndarray
+    face_normal: np.ndarray
+    edge_theta_over_l: np.ndarray
+    edge_work: np.ndarray
+    vertex_work: np.ndarray
+    vertex_voronoi: np.ndarray
+    chunk_vertex: np.ndarray
+    chunk_forces: np.ndarray
+    chunk_sums: np.ndarray
+    energies: np.ndarray
+
+    @classmethod
+    def for_topology(cls, topology: Topology) -> "MembraneScratch":
+        nv, nf, ne = topology.n_vertices, topology.n_faces, topology.n_edges
+        return cls(np.zeros(nv), np.zeros(nv), np.zeros((nf, 4)), np.zeros(ne), np.zeros((ne, 3)),
+                   np.zeros((nv, 3)), np.zeros(nv), np.zeros((3, nv)), np.zeros((nv, 3)),
+                   np.zeros((CHUNKS, 8)), np.zeros(N_ENERGIES))
+
+    def arrays(self) -> tuple:
+        """The arrays in the order ``_membrane_kernel`` takes them."""
+        return tuple(getattr(self, f.name) for f in fields(self))
+
+
+def _run_membrane_kernel(vertices, mesh, forces, kappa_b=0.0, H0=0.0, kappa_a=0.0, area_target=1.0,
+                         kappa_v=0.0, volume_target=1.0, k_loc=0.0, reference_areas=None, k_tether=0.0,
+                         l_min=0.0, l_max=np.inf):
+    """Validate, allocate scratch and run ``_membrane_kernel``; ``mesh`` is a Topology or faces.
+
+    Returns (energies (7,), forces). Moduli and targets are checked by the public callers;
+    ``reference_areas`` None is 1 per vertex (only read when k_loc > 0).
+    """
+    x = _as_positions(vertices)
+    if isinstance(mesh, Topology):
+        topology = mesh
+    else:
+        faces = np.asarray(mesh)
+        if faces.ndim != 2 or faces.shape[1] != 3 or faces.size == 0:
+            raise ValueError(f"faces must have shape (F, 3) with F > 0, got {faces.shape}")
+        if faces.min() < 0 or faces.max() >= len(x):
+            raise MeshError("faces", f"vertex index out of range 0..{len(x) - 1}")
+        topology = build_topology(faces, len(x), source="faces")
+    if topology.n_vertices != len(x):
+        raise ValueError(f"the mesh has {topology.n_vertices} vertices, positions have {len(x)}")
+    forces = _as_forces(forces, len(x))
+    ref = np.ones(len(x)) if reference_areas is None else np.ascontiguousarray(reference_areas, dtype=np.float64)
+    s = MembraneScratch.for_topology(topology)
+    _membrane_kernel(x, topology.faces, topology.edges, topology.edge_faces, topology.face_edges,
+                     kappa_b, H0, kappa_a, area_target, kappa_v, volume_target, k_loc, ref, k_tether, l_min, l_max,
+                     forces, *s.arrays())
+    return s.energies, forces
