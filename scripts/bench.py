@@ -233,12 +233,10 @@ def time_group(items: dict, *, blocks: int = 7, block_s: float = 0.12) -> tuple[
 
 
 def integration_fns(sim) -> dict:
-    """One step's integrator kernels as Simulation.advance calls them, on copies of the state:
-    'integration' all of them, 'vertex_open' (B A O A of the vertices) and 'guarded_kick' (the
-    runaway guard + closing B; max |v|^2 bound inf here, so it always kicks) alone."""
-    import numpy as np
-
-    from vwsim.dynamics.integrators import guarded_kick, particle_close, particle_open, vertex_open
+    """One inner step's integrator kernels as Simulation.advance calls them, on copies of the
+    state: 'integration' all of them, 'kick_open' (the closing B of a step fused with the next
+    step's B A O A, two cores) and 'max_speed2' (the runaway guard, two cores) alone."""
+    from vwsim.dynamics.integrators import kick_open, max_speed2, particle_close, particle_open
     from vwsim.dynamics.simulation import _NO_NOISE
 
     x, v, F = sim.x.copy(), sim.v.copy(), sim.forces.copy()
@@ -251,15 +249,15 @@ def integration_fns(sim) -> dict:
     noise, noise_p, noise_r = v, _NO_NOISE, _NO_NOISE[0]
 
     def step():
-        vertex_open(x, v, F, inv_m, h, sim.decay_v, sim.sigma_v, noise)
         particle_open(c, vc, fp, inv_mp, q, L, tp, inertia, h, sim.decay_p, sim.sigma_p, noise_p, sim.decay_r,
                       sim.sigma_r, noise_r, tr, ro)
         math.isfinite(sim.e_potential)
-        guarded_kick(v, F, inv_m, h, np.inf)
+        max_speed2(v)
         particle_close(vc, fp, inv_mp, q, L, tp, h, tr, ro)
+        kick_open(x, v, F, inv_m, h, sim.decay_v, sim.sigma_v, noise)
     return {"integration": step,
-            "vertex_open": lambda: vertex_open(x, v, F, inv_m, h, sim.decay_v, sim.sigma_v, noise),
-            "guarded_kick": lambda: guarded_kick(v, F, inv_m, h, np.inf)}
+            "kick_open": lambda: kick_open(x, v, F, inv_m, h, sim.decay_v, sim.sigma_v, noise),
+            "max_speed2": lambda: max_speed2(v)}
 
 
 def surface_query_fn(sim):
@@ -308,7 +306,7 @@ def membrane_kernel_fn(sim, forces=None):
     F = np.zeros_like(x) if forces is None else forces
     return lambda: _membrane_kernel(x, t.faces, t.edges, t.edge_faces, t.face_edges, M.kappa_b, M.H0, M.kappa_a,
                                     M.area_target, M.kappa_v, M.volume_target, M.k_local_area, M.reference_areas,
-                                    M.k_tether, M.tether_min, M.tether_max, F, *M._scratch_args)
+                                    M.k_tether, M.tether_min, M.tether_max, False, F, *M._scratch_args)
 
 
 def membrane_pass_fns(sim) -> dict:
@@ -487,7 +485,7 @@ def finish_parts(sim, stats, rounds, log) -> dict:
     cfg = sim.case.run
     flip_every = sim.case.membrane.flip_every
     p = {k: v for k, v in stats.items() if k.startswith(("membrane@", "add_forces@", "compute_forces@", "mk_"))}
-    for k in ("integration", "vertex_open", "guarded_kick", "flips"):
+    for k in ("integration", "kick_open", "max_speed2", "flips"):
         p[k] = stats[k]
     passes = sum(p[k].med for k in ("mk_face", "mk_edge", "mk_vertex", "mk_force"))
     p["mk_passes"] = passes
@@ -682,7 +680,7 @@ def run_child(args: list[str], env_extra: dict | None = None) -> tuple[dict, flo
 # ----------------------------------------------------------------------------- profile, threads, machine
 
 
-PROFILED_KERNELS = ("_membrane_kernel", "_vertex_to_surface", "vertex_open", "particle_open", "guarded_kick",
+PROFILED_KERNELS = ("_membrane_kernel", "_vertex_to_surface", "kick_open", "particle_open", "max_speed2",
                     "particle_close", "_flip_sweeps")
 """The step's kernels whose dispatcher entries profile_advance reads (their own time is the kernel's)."""
 
@@ -729,7 +727,8 @@ def thread_info() -> dict:
     kernels = {"_membrane_kernel": membrane_kernel._membrane_kernel,
                "cutoff_signed_distances": closest_point.cutoff_signed_distances,
                "_vertex_to_surface": adhesion._vertex_to_surface, "_vertex_to_vertex": adhesion._vertex_to_vertex,
-               "vertex_open": ig.vertex_open, "particle_open": ig.particle_open, "guarded_kick": ig.guarded_kick,
+               "vertex_open": ig.vertex_open, "kick_open": ig.kick_open, "closing_kick": ig.closing_kick,
+               "max_speed2": ig.max_speed2, "particle_open": ig.particle_open,
                "particle_close": ig.particle_close, "_flip_sweeps": flips._flip_sweeps,
                "_mesh_quality": quality._mesh_quality}
     parallel = [n for n, k in kernels.items() if k.targetoptions.get("parallel")]
@@ -787,7 +786,7 @@ def reference_probe() -> dict:
 
     def call():
         _membrane_kernel(x, topo.faces, topo.edges, topo.edge_faces, topo.face_edges, 0.01, 0.0, 1.0, 4 * math.pi,
-                         1.0, 4 * math.pi / 3, 50.0, ref, 1.0, 0.8 * h, 1.2 * h, forces, *scratch)
+                         1.0, 4 * math.pi / 3, 50.0, ref, 1.0, 0.8 * h, 1.2 * h, False, forces, *scratch)
     return {n: time_calls(call, blocks=9, n_threads=n) for n in THREADS}
 
 
@@ -1058,10 +1057,10 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
     prow("adhesion vertex_to_vertex (pass; instead of v2s; serial)", getter=lambda n: S[n]["by_np"][702]["adh_v2v"])
     prow(f"all forces (`Simulation.compute_forces`), {t1} thread", f"compute_forces@{t1}")
     prow(f"(the same, {t2} threads)", f"compute_forces@{t2}")
-    prow("integration (`vertex_open`, `particle_open`, energy check, `guarded_kick`, `particle_close`)",
+    prow("integration (`particle_open`, energy check, `max_speed2`, `particle_close`, `kick_open`)",
          "integration", digits=4)
-    prow("... `vertex_open` (B A O A of the vertices)", "vertex_open", digits=4)
-    prow("... `guarded_kick` (runaway guard + closing B)", "guarded_kick", digits=4)
+    prow("... `kick_open` (closing B + the next B A O A of the vertices, 2 threads)", "kick_open", digits=4)
+    prow("... `max_speed2` (the runaway guard, 2 threads)", "max_speed2", digits=4)
     prow(f"edge flips, amortised (one sweep / {every})", "flips", digits=4)
     prow("(one flip sweep)", "flip_call")
     for nt in THREADS:
@@ -1175,8 +1174,9 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
             + ", ".join(f"{k} {v:.3f}" for k, v in passes)
             + f" ms. On {t2} threads it takes {mk2:.2f} ms (a speed-up of {mk1 / mk2:.2f}x; 2.0x would be "
             "perfect), "
-            f"the adhesion pass {a2:.3f} ms ({a1:.3f} on {t1}), and the serial rest of the step, integration "
-            f"{p10['integration'].med:.3f} and flips amortised {p10['flips'].med:.3f}, {serial:.3f} ms. These "
+            f"the adhesion pass {a2:.3f} ms ({a1:.3f} on {t1}), and the rest of the step, integration "
+            f"{p10['integration'].med:.3f} (two cores) and flips amortised {p10['flips'].med:.3f} (serial), "
+            f"{serial:.3f} ms. These "
             f"kernels sum to {p10[f'kernel_sum@{t2}']:.2f} ms of the {s2:.2f} ms {t2}-thread step "
             f"({p10[f'kernel_sum@{t1}']:.2f} of {s1:.2f} on {t1}); the residual per interleaved round is "
             f"{po2.fmt()} ms on {t2} threads ({po1.fmt()} on {t1}). It holds the Python loop, the wrappers "
@@ -1201,7 +1201,7 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
             f"makes {res['profile_calls']} Python-visible calls per step, so the Python layer is of the order of "
             f"{res['profile_calls'] * res['dispatch_us'] / 1e3:.3f} ms plus numpy and dataclass work. To reach "
             f"1.0 ms on {t2} threads the step must lose {max(w - TARGETS['step_ms'], 0.0):.2f} ms: the membrane "
-            f"kernel on {t2} threads ({mk2:.2f} ms) is the largest part; the serial parts (integration, flips, "
+            f"kernel on {t2} threads ({mk2:.2f} ms) is the largest part; the serial parts (flips, "
             f"adhesion assembly, output) do not shrink with the second core.")
         add("")
         add(f"cProfile of `advance(200)` at Nv = 10,242 / 702 on {res.get('profile_threads', t2)} threads, by own "

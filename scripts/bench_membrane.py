@@ -58,7 +58,7 @@ def bench(subdivisions, blocks, repeats, thread_counts):
         forces[:] = 0.0
         return _membrane_kernel(x, topo.faces, topo.edges, topo.edge_faces, topo.face_edges,
                                 0.01, 0.3, kappa_a, area_t, kappa_v, volume_t, k_loc, reference_areas,
-                                k_tether, 0.8 * h, 1.2 * h, forces, *scratch)
+                                k_tether, 0.8 * h, 1.2 * h, False, forces, *scratch)
 
     def bending():
         return run(0.0, 0.0, 0.0, 0.0)

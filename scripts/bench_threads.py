@@ -46,7 +46,7 @@ def main():
 
     def call():
         _membrane_kernel(x, topo.faces, topo.edges, topo.edge_faces, topo.face_edges, 0.01, 0.0, 1.0, 4 * np.pi,
-                         2.0, 4.0, 50.0, ref, 50.0, 0.6 * edge, 1.4 * edge, forces, *scratch)
+                         2.0, 4.0, 50.0, ref, 50.0, 0.6 * edge, 1.4 * edge, False, forces, *scratch)
 
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.busy else None
     try:

@@ -220,7 +220,7 @@ def run_loop_call(x, topo, kappa_b, H0, kappa_a, area_t, kappa_v, volume_t, forc
     ref = np.ones(len(x)) if ref is None else ref
     total = _membrane_kernel(x, topo.faces, topo.edges, topo.edge_faces, topo.face_edges,
                              kappa_b, H0, kappa_a, area_t, kappa_v, volume_t, k_loc, ref, k_tether, l_min, l_max,
-                             forces, *s.arrays())
+                             False, forces, *s.arrays())
     return total, s.energies.copy(), s
 
 

@@ -79,6 +79,10 @@ def test_frames_show_moving_vesicle_and_particle(tmp_path):
     assert not np.allclose(first.points, last.points)
     for key in ("mean_curvature", "adhesion_distance", "force"):
         assert key in last.point_data
+    # the frame's positions are the state's to the bit (its colour data are float32)
+    with h5py.File(tmp_path / "out" / "checkpoint.h5") as ck:
+        assert np.array_equal(last.points, ck["x"][()])
+        assert np.array_equal(last.cells_dict["triangle"], ck["faces"][()])
     p0, p1 = meshio.read(particle[0]), meshio.read(particle[-1])
     assert p0.points.shape == p1.points.shape and not np.allclose(p0.points, p1.points)
 

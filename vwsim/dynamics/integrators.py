@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from vwsim._numba import jit
+from vwsim._numba import jit, jit_parallel, prange
 
 
 @jit
@@ -135,15 +135,14 @@ def torque_kick(q, L, torque_lab, half_dt):
 
 
 @jit
-def vertex_open(positions, velocities, forces, inv_mass, half_dt, decay, noise_sigma, noise):
-    """B A O A for every vertex: ``kick``, ``drift``, ``friction_noise``, ``drift`` fused into
-    one pass, element by element with the same operations in the same order (so the same
-    bits) and without reading the arrays four times."""
-    c = half_dt * inv_mass
+def _open_range(positions, velocities, forces, lo, hi, c, half_dt, decay, noise_sigma, noise, kicks):
+    """Vertices lo..hi: ``kicks`` times v += c F, then x += (h/2) v, the O step, x += (h/2) v."""
     thermal = noise_sigma != 0.0
-    for i in range(positions.shape[0]):
+    for i in range(lo, hi):
         for k in range(3):
-            vi = velocities[i, k] + c * forces[i, k]
+            vi = velocities[i, k]
+            for _ in range(kicks):
+                vi += c * forces[i, k]
             xi = positions[i, k] + half_dt * vi
             if thermal:
                 vi = decay * vi + noise_sigma * noise[i, k]
@@ -153,19 +152,54 @@ def vertex_open(positions, velocities, forces, inv_mass, half_dt, decay, noise_s
             velocities[i, k] = vi
 
 
-@jit
-def guarded_kick(velocities, forces, inv_mass, half_dt, max_speed2):
-    """The closing B, after the runaway guard: returns the largest |v|^2 (inf if any is NaN)
-    and kicks only when it is at most ``max_speed2`` (else the state is left as it was)."""
-    m = 0.0
-    for i in range(velocities.shape[0]):
-        s = velocities[i, 0] * velocities[i, 0] + velocities[i, 1] * velocities[i, 1] \
-            + velocities[i, 2] * velocities[i, 2]
-        if not s <= m:  # also catches NaN
-            m = s if s == s else np.inf
-    if m <= max_speed2:
-        kick(velocities, forces, inv_mass, half_dt)
-    return m
+@jit_parallel
+def vertex_open(positions, velocities, forces, inv_mass, half_dt, decay, noise_sigma, noise):
+    """B A O A for every vertex: ``kick``, ``drift``, ``friction_noise``, ``drift`` fused into
+    one pass, element by element with the same operations in the same order (so the same
+    bits). Two fixed halves of the vertices on two cores: the halves the membrane kernel's
+    vertex passes use, so each core updates the positions it reads next (a serial update
+    moved every line of x, v and F between the cores each step: +0.1 ms at 10,242)."""
+    n = positions.shape[0]
+    for t in prange(2):
+        _open_range(positions, velocities, forces, 0 if t == 0 else n // 2, n // 2 if t == 0 else n,
+                    half_dt * inv_mass, half_dt, decay, noise_sigma, noise, 1)
+
+
+@jit_parallel
+def kick_open(positions, velocities, forces, inv_mass, half_dt, decay, noise_sigma, noise):
+    """The closing B of one step and the B A O A of the next in one pass (both kicks use the
+    same forces): the same bits as ``kick`` then ``vertex_open``."""
+    n = positions.shape[0]
+    for t in prange(2):
+        _open_range(positions, velocities, forces, 0 if t == 0 else n // 2, n // 2 if t == 0 else n,
+                    half_dt * inv_mass, half_dt, decay, noise_sigma, noise, 2)
+
+
+@jit_parallel
+def closing_kick(velocities, forces, inv_mass, half_dt):
+    """The closing B (``kick``) on the two halves of ``vertex_open``."""
+    n = velocities.shape[0]
+    c = half_dt * inv_mass
+    for t in prange(2):
+        for i in range(0 if t == 0 else n // 2, n // 2 if t == 0 else n):
+            for k in range(3):
+                velocities[i, k] += c * forces[i, k]
+
+
+@jit_parallel
+def max_speed2(velocities):
+    """The largest |v|^2 over the vertices, inf if any is NaN (the runaway guard)."""
+    n = velocities.shape[0]
+    half = np.zeros(2)
+    for t in prange(2):
+        m = 0.0
+        for i in range(0 if t == 0 else n // 2, n // 2 if t == 0 else n):
+            s = velocities[i, 0] * velocities[i, 0] + velocities[i, 1] * velocities[i, 1] \
+                + velocities[i, 2] * velocities[i, 2]
+            if not s <= m:  # also catches NaN
+                m = s if s == s else np.inf
+        half[t] = m
+    return max(half[0], half[1])
 
 
 @jit

@@ -33,8 +33,9 @@ import numpy as np
 
 from vwsim._numba import jit
 from vwsim.config import Case
-from vwsim.dynamics.integrators import (body_angular_momentum, guarded_kick, lab_angular_velocity, particle_close,
-                                        particle_open, rotational_kinetic_energy, vertex_open)
+from vwsim.dynamics.integrators import (body_angular_momentum, closing_kick, kick_open, lab_angular_velocity,
+                                        max_speed2, particle_close, particle_open, rotational_kinetic_energy,
+                                        vertex_open)
 from vwsim.errors import CheckpointError, UnstableSimulationError
 from vwsim.geometry.build import cached_mesh_query
 from vwsim.geometry.flips import flip_topology
@@ -234,9 +235,10 @@ class Simulation:
     def compute_forces(self) -> None:
         """Every term's force into self.forces (vertices), self.force_p and self.torque_p (particle)."""
         F = self.forces
-        F[:] = 0.0
         t = self.topology
-        self.e_membrane = self.membrane.add_forces(self.x, t, F)
+        # the kernel clears F itself, each core its own half (a serial F[:] = 0 here moved
+        # every line of F between the cores each step)
+        self.e_membrane = self.membrane.add_forces(self.x, t, F, overwrite=True)
         if self.adhesion is not None:
             # the unchecked entry: these are the Simulation's own arrays, of the shapes it made
             a = self.adhesion
@@ -267,14 +269,19 @@ class Simulation:
         max_v2 = (MAX_STEP_FRACTION * self.mean_edge0 / self.dt) ** 2
         x, v = self.x, self.v
         thermal = self.kT > 0
-        for _ in range(n_steps):
-            if thermal:  # drawn in this order: vertices, particle translation, rotation
-                noise = self.rng.standard_normal(x.shape)
-                noise_p = self.rng.standard_normal((1, 3)) if translates else _NO_NOISE
-                noise_r = self.rng.standard_normal(3) if rotates else _NO_NOISE[0]
-            else:
-                noise, noise_p, noise_r = v, _NO_NOISE, _NO_NOISE[0]
-            vertex_open(x, v, self.forces, inv_m, h, self.decay_v, self.sigma_v, noise)
+        rng = self.rng
+
+        def draw():  # in this order: vertices, particle translation, rotation
+            if not thermal:
+                return v, _NO_NOISE, _NO_NOISE[0]
+            return (rng.standard_normal(x.shape), rng.standard_normal((1, 3)) if translates else _NO_NOISE,
+                    rng.standard_normal(3) if rotates else _NO_NOISE[0])
+
+        if n_steps <= 0:
+            return
+        noise, noise_p, noise_r = draw()
+        vertex_open(x, v, self.forces, inv_m, h, self.decay_v, self.sigma_v, noise)
+        for k in range(n_steps):
             particle_open(self.c, self.vc, self.force_p, inv_mp, self.q, self.Lb, self.torque_p, self.inertia, h,
                           self.decay_p, self.sigma_p, noise_p, self.decay_r, self.sigma_r, noise_r, translates,
                           rotates)
@@ -284,11 +291,16 @@ class Simulation:
             self.compute_forces()
             if not math.isfinite(self.e_potential):
                 raise UnstableSimulationError(self.step_count, "the energy became non-finite")
-            if guarded_kick(v, self.forces, inv_m, h, max_v2) > max_v2:
+            if max_speed2(v) > max_v2:
                 raise UnstableSimulationError(
                     self.step_count, f"runaway displacement: a vertex moved more than {MAX_STEP_FRACTION:g} "
                                      "mean edge lengths in one step")
             particle_close(self.vc, self.force_p, inv_mp, self.q, self.Lb, self.torque_p, h, translates, rotates)
+            if k + 1 < n_steps:  # this step's closing B and the next one's B A O A in one pass
+                noise, noise_p, noise_r = draw()
+                kick_open(x, v, self.forces, inv_m, h, self.decay_v, self.sigma_v, noise)
+            else:
+                closing_kick(v, self.forces, inv_m, h)
 
     def flip_edges(self) -> int:
         """One flip call between steps; returns the number of edges flipped.

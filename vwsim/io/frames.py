@@ -30,8 +30,12 @@ class FrameWriter:
         for part, name, V, F, data in ((0, "vesicle", vesicle_V, vesicle_F, vesicle_data),
                                        (1, "particle", particle_V, particle_F, {})):
             fname = f"{name}_{step:09d}.vtu"
-            mesh = meshio.Mesh(np.asarray(V), [("triangle", np.asarray(F))],
-                               point_data={k: np.asarray(v) for k, v in data.items()})
+            # positions exact (float64); connectivity as int32 and the per-vertex data, which
+            # only colour the frames, as float32: a third less zlib work per frame (66 -> 46 ms
+            # at 10,242 vertices), the output share of a run's step. The checkpoint holds the
+            # exact state.
+            mesh = meshio.Mesh(np.asarray(V, dtype=np.float64), [("triangle", np.asarray(F, dtype=np.int32))],
+                               point_data={k: np.asarray(v, dtype=np.float32) for k, v in data.items()})
             meshio.write(self.frame_dir / fname, mesh, binary=True)
             self.entries = [e for e in self.entries if not (e[1] == part and e[2] == f"frames/{fname}")]
             self.entries.append((time, part, f"frames/{fname}"))

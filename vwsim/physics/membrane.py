@@ -50,12 +50,14 @@ class MembraneModel:
         """Mean curvature H_i of the last evaluation."""
         return self.scratch.vertex_H
 
-    def add_forces(self, x: np.ndarray, topology: Topology, forces: np.ndarray) -> MembraneEnergies:
-        """Add -grad E_membrane into ``forces`` (Nv, 3); return the terms' energies."""
+    def add_forces(self, x: np.ndarray, topology: Topology, forces: np.ndarray, *,
+                   overwrite: bool = False) -> MembraneEnergies:
+        """Add -grad E_membrane into ``forces`` (Nv, 3), or write it there if ``overwrite``;
+        return the terms' energies."""
         _membrane_kernel(x, topology.faces, topology.edges, topology.edge_faces, topology.face_edges,
                          self.kappa_b, self.H0, self.kappa_a, self.area_target, self.kappa_v, self.volume_target,
                          self.k_local_area, self.reference_areas, self.k_tether, self.tether_min, self.tether_max,
-                         forces, *self._scratch_args)
+                         overwrite, forces, *self._scratch_args)
         e = self.scratch.energies
         return MembraneEnergies(float(e[0]), float(e[1]), float(e[2]), float(e[5]), float(e[6]), float(e[3]),
                                 float(e[4]))

@@ -272,10 +272,11 @@ def _force_pass(x, faces, face_edges, lo, hi, face_normal, edge_theta_over_l, ve
 @jit_parallel
 def _membrane_kernel(x, faces, edges, edge_faces, face_edges,
                      kappa_b, H0, kappa_a, area_target, kappa_v, volume_target,
-                     k_loc, reference_areas, k_tether, l_min, l_max,
+                     k_loc, reference_areas, k_tether, l_min, l_max, zero_forces,
                      forces, vertex_area, vertex_H, face_normal, edge_theta_over_l, edge_work,
                      vertex_work, vertex_voronoi, chunk_vertex, chunk_forces, chunk_sums, energies):
-    """Add every membrane term's force into ``forces`` (Nv, 3); return their total energy.
+    """Add every membrane term's force into ``forces`` (Nv, 3) (set it to zero first if
+    ``zero_forces``); return their total energy.
 
     Topology arrays as in vwsim.geometry.topology (faces must index vertices in [0, Nv));
     moduli and targets as in the term modules (a zero modulus switches its term off);
@@ -294,6 +295,11 @@ def _membrane_kernel(x, faces, edges, edge_faces, face_edges,
     nf = faces.shape[0]
     ne = edges.shape[0]
     for t in prange(CHUNKS):
+        if zero_forces:  # by the halves the last pass writes, so each core clears its own lines
+            for i in range(0 if t == 0 else nv // 2, nv // 2 if t == 0 else nv):
+                forces[i, 0] = 0.0
+                forces[i, 1] = 0.0
+                forces[i, 2] = 0.0
         if t == 0:
             _zero(vertex_area)
             _zero(vertex_voronoi)
@@ -408,5 +414,5 @@ def _run_membrane_kernel(vertices, mesh, forces, kappa_b=0.0, H0=0.0, kappa_a=0.
     s = MembraneScratch.for_topology(topology)
     _membrane_kernel(x, topology.faces, topology.edges, topology.edge_faces, topology.face_edges,
                      kappa_b, H0, kappa_a, area_target, kappa_v, volume_target, k_loc, ref, k_tether, l_min, l_max,
-                     forces, *s.arrays())
+                     False, forces, *s.arrays())
     return s.energies, forces
