@@ -56,3 +56,19 @@ def test_mesh_command_reports_relaxed_shape(cache, tmp_path):
     assert (tmp_path / "m" / "vesicle.ply").is_file() and (tmp_path / "m" / "particle.ply").is_file()
     row = next(line for line in res.output.splitlines() if line.startswith("vesicle "))
     assert float(row.split()[5]) == pytest.approx(0.65, rel=5e-3)
+
+
+def test_a_change_to_the_mesh_code_is_a_cache_miss(cache, monkeypatch):
+    """The cache key holds a digest of the mesh-building code: a mesh cached by other code
+    (an older builder with the same version number) is not served."""
+    import vwsim.geometry.build as build
+
+    case = case_from_dict({"vesicle": {"vertices": 162}})
+    build.build_vesicle_mesh(case)
+    before = sorted(p.name for p in cache.glob("vesicle-*.npz"))
+    build.build_vesicle_mesh(case)
+    assert sorted(p.name for p in cache.glob("vesicle-*.npz")) == before  # a hit: nothing new
+    monkeypatch.setattr(build, "code_digest", lambda: "other code")
+    build.build_vesicle_mesh(case)
+    after = sorted(p.name for p in cache.glob("vesicle-*.npz"))
+    assert len(after) == len(before) + 1

@@ -1,12 +1,14 @@
 """The meshes of a case: vesicle (relaxed where needed), particle, its mass properties and pose.
 
 Built meshes are cached on disk by a hash of everything they depend on (shape, vertex
-count, parameters, the moduli a relaxation uses, the vwsim version), so a sweep of a
+count, parameters, the moduli a relaxation uses, the vwsim version and a digest of the
+mesh-building code, ``code_digest``), so a sweep of a
 hundred jobs builds and relaxes each distinct vesicle once. The cache lives in
 ``$VWSIM_CACHE`` (default ``~/.cache/vwsim``); a corrupt entry is rebuilt.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -27,8 +29,23 @@ def cache_dir() -> Path:
     return Path(os.environ.get("VWSIM_CACHE", Path.home() / ".cache" / "vwsim"))
 
 
+@functools.lru_cache(maxsize=1)
+def code_digest() -> str:
+    """A digest of the source of the code that builds, relaxes and queries meshes (vwsim's
+    geometry, physics and dynamics packages). Part of every cache key: the version number
+    alone once served a particle mesh built by an older builder (another volume, 2% off)
+    to a newer one, so a run's result depended on what the cache had seen before."""
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for sub in ("geometry", "physics", "dynamics"):
+        for path in sorted((root / sub).glob("*.py")):
+            h.update(path.name.encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _key(payload: dict) -> str:
-    text = json.dumps(payload, sort_keys=True, default=str)
+    text = json.dumps({**payload, "code": code_digest()}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
