@@ -11,8 +11,8 @@ paper's R_p = 0.3 sphere and 0.2 cube hold only about 900 and 700). The cap is l
 particle: polar angle theta in [0, 45 deg] maps to the direction at 150 deg theta / 45 deg from
 the particle's south pole, on the smooth surface plus a random gap in [0, 0.3 r_c).
 r_c = default_cutoff(mean edge) = 0.057. Prints the median (and minimum) wall time of
-AdhesionModel.energy_forces per scheme and vertex area (the kernels are serial), called as the
-Simulation calls it (with the Topology's vertex-face CSR, "csr") and with the full face scan
+AdhesionModel.energy_forces per scheme and vertex area (the closest-point query runs on two
+cores above 256 points; NUMBA_NUM_THREADS=1 for one), called as the Simulation calls it (with the Topology's vertex-face CSR, "csr") and with the full face scan
 ("scan"), and the model build time.
 The synthetic cap is not an equilibrium shape: its rim triangles are stretched across to the
 unwrapped vesicle and the cube mapping is not area preserving, so chi can exceed 1 here.
@@ -111,12 +111,16 @@ def main():
                 build = time.perf_counter() - t0
                 forces = np.zeros_like(x)
                 for how, vf in (("csr", csr), ("scan", None))[:1 if args.no_scan else 2]:
-                    edges = topology.edges  # as the Simulation passes them (edge-midpoint quadrature)
-                    result = model.energy_forces(x, faces, centre, q, forces, vertex_faces=vf, edges=edges)  # warm up
+                    # the edge-midpoint quadrature walks the contacts' one-ring: the Topology's CSR,
+                    # as the Simulation passes it
+                    edges, vn = topology.edges, (topology.vn_ptr, topology.vn_idx)
+                    result = model.energy_forces(x, faces, centre, q, forces, vertex_faces=vf, edges=edges,
+                                                 vertex_neighbours=vn)  # warm up
                     times = []
                     for _ in range(args.repeat):
                         t0 = time.perf_counter()
-                        model.energy_forces(x, faces, centre, q, forces, vertex_faces=vf, edges=edges)
+                        model.energy_forces(x, faces, centre, q, forces, vertex_faces=vf, edges=edges,
+                                            vertex_neighbours=vn)
                         times.append(time.perf_counter() - t0)
                     print(f"{shape:6s} Np={len(pv):4d} {scheme:18s} {area:11s} {how:4s}: median "
                           f"{1e3 * np.median(times):.3f} ms (min {1e3 * np.min(times):.3f}), "

@@ -705,3 +705,26 @@ def test_the_disk_cached_surface_query_is_the_built_one_and_is_reused(monkeypatc
     assert a.energy == b.energy and np.array_equal(fa, fb)
     with pytest.raises(ValueError, match="another mesh or cutoff"):
         AdhesionModel("vertex_to_surface", U=U, rho=RHO, cutoff=2 * CUTOFF, body_vertices=V, faces=F, surface=second)
+
+
+def test_the_one_ring_csr_gives_what_the_edges_give():
+    """energy_forces with the Topology's one-ring CSR (vertex_neighbours) equals the call
+    that derives it from the edges, to the bit, and a bad CSR is refused."""
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    x = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    topo = build_topology(faces, len(x))
+    model = AdhesionModel("analytic_sphere", U=1.0, rho=0.05, cutoff=0.2, radius=0.4, area="reference",
+                          reference_areas=np.full(len(x), 4 * np.pi / len(x)))
+    assert model.quadrature == "edge_midpoints"
+    c, q = np.array([0.0, 0.0, 1.35]), np.array([1.0, 0.0, 0.0, 0.0])
+    fa, fb = np.zeros_like(x), np.zeros_like(x)
+    a = model.energy_forces(x, faces, c, q, fa, edges=topo.edges)
+    b = model.energy_forces(x, faces, c, q, fb, vertex_neighbours=(topo.vn_ptr, topo.vn_idx))
+    assert a.contact_vertices > 10 and a.energy == b.energy and np.array_equal(fa, fb)
+    with pytest.raises(ValueError):
+        model.energy_forces(x, faces, c, q, fb, vertex_neighbours=(topo.vn_ptr[:-1], topo.vn_idx))
+    bad = topo.vn_idx.copy()
+    bad[0] = len(x)
+    with pytest.raises(ValueError):
+        model.energy_forces(x, faces, c, q, fb, vertex_neighbours=(topo.vn_ptr, bad))

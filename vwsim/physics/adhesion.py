@@ -658,7 +658,8 @@ class AdhesionModel:
             self.vertex_grid = bin_boxes(pverts, pverts, origin, h, shape)
 
     def energy_forces(self, vertices, faces, centre, quaternion, forces_out, distance_out=None,
-                      closest_out=None, vertex_faces=None, edges=None) -> AdhesionResult:
+                      closest_out=None, vertex_faces=None, edges=None,
+                      vertex_neighbours=None) -> AdhesionResult:
         """E_adh (+ umbrella) and its exact forces, added into ``forces_out``.
 
         vertices (Nv, 3) float64 and forces_out (Nv, 3) float64, C-contiguous (lab frame);
@@ -674,7 +675,10 @@ class AdhesionModel:
         left out of the CSR would go unnoticed).
 
         ``edges`` (E, 2) int64, the vesicle's edges (Topology.edges), is used by the
-        edge-midpoint quadrature (derived from ``faces`` when not given) and ignored otherwise.
+        edge-midpoint quadrature (derived from ``faces`` when not given) and ignored otherwise;
+        that quadrature walks the one-ring of each contact, built from the edges on every call
+        (about 1 ms at 10,242 vertices) unless ``vertex_neighbours`` = (vn_ptr, vn_idx), the
+        Topology's CSR, is given (then ``edges`` is not needed).
         """
         x = vertices
         nv = x.shape[0] if isinstance(x, np.ndarray) and x.ndim == 2 else -1
@@ -701,7 +705,15 @@ class AdhesionModel:
         if self._fixed_area.shape[0] not in (0, nv):
             raise ValueError(f"reference_areas has {self._fixed_area.shape[0]} entries for {nv} vertices")
         nb_ptr = nb_idx = _NO_CSR
-        if self.quadrature == "edge_midpoints":
+        if self.quadrature == "edge_midpoints" and vertex_neighbours is not None:
+            nb_ptr, nb_idx = vertex_neighbours
+            _require("vertex_neighbours[0]", nb_ptr, (nv + 1,), np.int64)
+            _require("vertex_neighbours[1]", nb_idx, (nb_idx.shape[0] if isinstance(nb_idx, np.ndarray) else -1,),
+                     np.int64)
+            if nb_ptr[0] != 0 or nb_ptr[nv] != nb_idx.shape[0] or (nb_idx.shape[0] and (
+                    nb_idx.min() < 0 or nb_idx.max() >= nv)):
+                raise ValueError("vertex_neighbours is not a CSR of vertex indices (vn_ptr from 0 to len(vn_idx))")
+        elif self.quadrature == "edge_midpoints":
             if edges is None:  # derived from the faces
                 pairs = np.sort(np.asarray(faces)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
                 edges = np.ascontiguousarray(np.unique(pairs, axis=0), dtype=np.int64)
