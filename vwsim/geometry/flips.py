@@ -86,6 +86,14 @@ class FlipStats:
 
 
 @jit
+def _corner_dot(vertices, o, p, q):
+    """(x_p - x_o) . (x_q - x_o), the numerator of _cot_at (the same operations)."""
+    return ((vertices[p, 0] - vertices[o, 0]) * (vertices[q, 0] - vertices[o, 0])
+            + (vertices[p, 1] - vertices[o, 1]) * (vertices[q, 1] - vertices[o, 1])
+            + (vertices[p, 2] - vertices[o, 2]) * (vertices[q, 2] - vertices[o, 2]))
+
+
+@jit
 def _cot_at(vertices, o, p, q):
     """cot of the angle at vertex o in triangle (o, p, q); +-1e300 when degenerate."""
     ux = vertices[p, 0] - vertices[o, 0]
@@ -228,6 +236,11 @@ def _flip_sweeps(vertices, faces, edges, edge_faces, edge_opposite, face_edges, 
         for e in range(edges.shape[0]):
             i, j = edges[e, 0], edges[e, 1]
             o0, o1 = edge_opposite[e, 0], edge_opposite[e, 1]
+            # both opposite angles at most 90 degrees: both cotangents >= 0 (+1e300 when
+            # degenerate), so the edge is Delaunay; decided without the square roots and
+            # divisions of _cot_at, and exactly as it would decide (tol >= 0)
+            if _corner_dot(vertices, o0, i, j) >= 0.0 and _corner_dot(vertices, o1, j, i) >= 0.0:
+                continue
             if _cot_at(vertices, o0, i, j) + _cot_at(vertices, o1, j, i) >= -tol:
                 continue
             f0, f1 = edge_faces[e, 0], edge_faces[e, 1]
