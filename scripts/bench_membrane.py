@@ -42,10 +42,13 @@ def block_medians_ms(fn, blocks, repeats):
     return float(np.median(medians)), min(medians)
 
 
-def bench(subdivisions, blocks, repeats, thread_counts):
+def bench(subdivisions, blocks, repeats, thread_counts, as_built=False):
     mesh = trimesh.creation.icosphere(subdivisions, radius=1.0)
     rng = np.random.default_rng(1)
-    x, faces, _ = locality_order(mesh.vertices + rng.normal(scale=1e-3, size=mesh.vertices.shape), mesh.faces)
+    x = np.ascontiguousarray(mesh.vertices + rng.normal(scale=1e-3, size=mesh.vertices.shape))
+    faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    if not as_built:
+        x, faces, _ = locality_order(x, faces)
     topo = build_topology(faces, len(x))
     scratch = MembraneScratch.for_topology(topo).arrays()
     forces = np.zeros((len(x), 3))
@@ -86,6 +89,8 @@ def main():
     parser.add_argument("--repeats", type=int, default=200)
     parser.add_argument("--threads", default="1,2", help="comma-separated thread counts (default 1,2)")
     parser.add_argument("--subdivisions", default="5,6", help="icosphere subdivisions (5: 10,242 vertices, 6: 40,962)")
+    parser.add_argument("--as-built", action="store_true",
+                        help="keep trimesh's vertex numbering (no locality_order): what the renumbering gains")
     args = parser.parse_args()
     wanted = [int(t) for t in args.threads.split(",")]
     thread_counts = [t for t in wanted if 1 <= t <= numba.config.NUMBA_NUM_THREADS]
@@ -95,7 +100,7 @@ def main():
           + f"; load average {os.getloadavg()[0]:.2f}; ms per call (wall), median over blocks (best block)")
     print(f"{'vertices':>9} {'threads':>7} {'bending':>17} {'all five terms':>21}")
     for subdivisions in (int(s) for s in args.subdivisions.split(",")):
-        nv, rows = bench(subdivisions, args.blocks, args.repeats, thread_counts)
+        nv, rows = bench(subdivisions, args.blocks, args.repeats, thread_counts, args.as_built)
         for n, bend_med, bend_best, all_med, all_best in rows:
             print(f"{nv:>9} {n:>7} {bend_med:>8.3f} ({bend_best:.3f}) {all_med:>12.3f} ({all_best:.3f})")
     threading = numba.threading_layer() if thread_counts else "-"

@@ -55,16 +55,6 @@ MAX_STEP_FRACTION = 0.25
 
 
 @jit
-def _max_speed2(v):
-    m = 0.0
-    for i in range(v.shape[0]):
-        s = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
-        if not s <= m:  # also catches NaN
-            m = s if s == s else np.inf
-    return m
-
-
-@jit
 def _kinetic(v, m):
     e = 0.0
     for i in range(v.shape[0]):

@@ -77,7 +77,6 @@ DEFAULT_K_LOC = 50.0
 """Default local area modulus (energy / length^2): eps = U / (2 k_loc) = 2 % at U = 2."""
 
 AREAS = ("voronoi", "barycentric")
-_NO_NORMALS = np.empty((0, 4))  # _face_pass computes |N_f| itself
 """The vertex-area definitions, see the module docstring."""
 
 
@@ -100,14 +99,12 @@ def _vertex_areas(vertices, faces, voronoi, areas, frames):
     face, frames[f] = (1 / |N|, c_0 / 4, c_1 / 4, c_2 / 4, L_0 / (4 |N|), L_1 / (4 |N|),
     L_2 / (4 |N|)) into ``frames`` (F, 7) for :func:`_add_weighted_area_forces` (N = e_1 x e_2,
     c_m the corner cotangents, L_m = |e_m|^2; all zeros for a zero-area face)."""
-    _face_pass(vertices, faces, _NO_NORMALS, voronoi, areas, frames)
+    _face_pass(vertices, faces, voronoi, areas, frames)
 
 
 @jit
-def _face_pass(vertices, faces, face_normal, voronoi, areas, frames):
-    """The vertex-area pass of :func:`_vertex_areas`; |N_f| is read from face_normal[f, 3]
-    when ``face_normal`` has rows (see :func:`_vertex_areas_from_normals`), else computed."""
-    given = face_normal.shape[0] > 0
+def _face_pass(vertices, faces, voronoi, areas, frames):
+    """The vertex-area pass of :func:`_vertex_areas`."""
     for i in range(areas.shape[0]):
         areas[i] = 0.0
     for f in range(faces.shape[0]):
@@ -123,13 +120,10 @@ def _face_pass(vertices, faces, face_normal, voronoi, areas, frames):
         e2x = vertices[p1, 0] - vertices[p0, 0]
         e2y = vertices[p1, 1] - vertices[p0, 1]
         e2z = vertices[p1, 2] - vertices[p0, 2]
-        if given:
-            n2a = face_normal[f, 3]
-        else:
-            nx = e1y * e2z - e1z * e2y
-            ny = e1z * e2x - e1x * e2z
-            nz = e1x * e2y - e1y * e2x
-            n2a = np.sqrt(nx * nx + ny * ny + nz * nz)
+        nx = e1y * e2z - e1z * e2y
+        ny = e1z * e2x - e1x * e2z
+        nz = e1x * e2y - e1y * e2x
+        n2a = np.sqrt(nx * nx + ny * ny + nz * nz)
         l0 = e0x * e0x + e0y * e0y + e0z * e0z
         l1 = e1x * e1x + e1y * e1y + e1z * e1z
         l2 = e2x * e2x + e2y * e2y + e2z * e2z
@@ -249,40 +243,15 @@ def _local_area_energy_forces(vertices, faces, k_loc, reference_areas, voronoi, 
 
     vertices float64 (N, 3); faces int64 (F, 3) CCW, indices in [0, N);
     reference_areas float64 (N,) > 0; voronoi: True for the Voronoi vertex area, False for
-    the barycentric one. MembraneModel calls :func:`_local_area_energy_forces_membrane`
-    instead, the same numbers from fewer operations.
+    the barycentric one. The run evaluates the Voronoi term inside the fused membrane
+    kernel (vwsim.physics.membrane_kernel); this kernel is the independent implementation
+    its tests compare with.
     """
     s = np.empty(vertices.shape[0])
     frames = np.empty((faces.shape[0], 7))
     _vertex_areas(vertices, faces, voronoi, s, frames)
     energy = _area_strain_weights(s, reference_areas, k_loc)
     _add_weighted_area_forces(vertices, faces, frames, s, voronoi, forces)
-    return energy
-
-
-@jit
-def _vertex_areas_from_normals(vertices, faces, face_normal, areas, frames):
-    """:func:`_vertex_areas` (Voronoi) with |N_f| = face_normal[f, 3] given, as
-    ``_membrane_kernel`` leaves it for the same vertices and faces: its area vector
-    (x_b - x_a) x (x_c - x_a) = e_2 x (-e_1) is this module's e_1 x e_2 to the bit (IEEE
-    subtraction and multiplication are symmetric under sign changes), so ``areas`` and
-    ``frames`` equal :func:`_vertex_areas`' to the bit. Saves the cross product and the square
-    root: over a third of the pass."""
-    _face_pass(vertices, faces, face_normal, True, areas, frames)
-
-
-@jit
-def _local_area_energy_forces_membrane(vertices, faces, face_normal, k_loc, reference_areas, forces,
-                                       areas, frames):
-    """``_local_area_energy_forces(vertices, faces, k_loc, reference_areas, True, forces)`` as
-    MembraneModel runs it, right after ``_membrane_kernel``: |N_f| from its ``face_normal``
-    (F, 4) (see :func:`_vertex_areas_from_normals`; energy and forces equal the other
-    kernel's to the bit) and preallocated work arrays, overwritten: ``areas`` (N,) ends as
-    s_i = dE_loc/dA_i, ``frames`` (F, 7) as in :func:`_vertex_areas`.
-    """
-    _vertex_areas_from_normals(vertices, faces, face_normal, areas, frames)
-    energy = _area_strain_weights(areas, reference_areas, k_loc)
-    _add_weighted_area_forces(vertices, faces, frames, areas, True, forces)
     return energy
 
 
