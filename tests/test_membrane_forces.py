@@ -18,7 +18,7 @@ from scipy.integrate import quad
 from vwsim.errors import MeshError
 from vwsim.geometry.topology import build_topology
 from vwsim.physics.area import area_energy_forces
-from vwsim.physics.bending import _atan2, bending_energy_forces
+from vwsim.physics.bending import HALF_ANGLE_T_MAX, _atan2, _atan_small, bending_energy_forces
 from vwsim.physics.local_area import local_area_energy_forces
 from vwsim.physics.membrane_kernel import MembraneScratch, _membrane_kernel
 from vwsim.physics.tethers import tether_energy_forces
@@ -429,6 +429,41 @@ def test_atan2_matches_libm():
     for y, x in [(0.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 0.0), (-1.0, 0.0), (1.0, 1.0),
                  (-1.0, -1.0), (2.0, -1e-9), (1e-300, 1.0), (0.66, 1.0), (0.6600001, 1.0)]:
         assert _atan2(y, x) == pytest.approx(math.atan2(y, x), rel=3e-16, abs=1e-300)
+
+
+def test_atan_small_matches_long_double_arctan():
+    rng = np.random.default_rng(1)
+    ts = np.concatenate([np.linspace(-HALF_ANGLE_T_MAX, HALF_ANGLE_T_MAX, 20001),
+                         HALF_ANGLE_T_MAX * rng.uniform(-1, 1, 20000), 1e-3 * rng.normal(size=2000),
+                         [0.0, 1e-300, -1e-300, 1e-8]])
+    reference = np.arctan(ts.astype(np.longdouble))
+    ours = np.array([_atan_small(t) for t in ts], dtype=np.longdouble)
+    scale = np.maximum(np.abs(reference), np.longdouble(1e-300))
+    # a double result rounds to half an ulp (1.1e-16); the polynomial adds at most 1.1e-16
+    assert float(np.max(np.abs(ours - reference) / scale)) < 2.5e-16
+
+
+@pytest.mark.parametrize("name", ["jittered", "bipyramid", "dented", "icosphere0", "icosphere4"])
+def test_kernel_dihedral_angles_match_atan2_on_both_branches(name):
+    """The edge pass takes theta_e = 2 atan(tan(theta_e / 2)) by a polynomial for
+    |tan(theta_e / 2)| <= 0.25 and atan2 above: both against numpy's atan2 of the normals."""
+    makers = dict(MESHES, icosphere0=lambda: icosphere(0), icosphere4=lambda: icosphere(4))
+    x, f = makers[name]()
+    topo = build_topology(f, len(x))
+    _, _, s = run_loop_call(x, topo, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0, np.zeros_like(x))
+    theta = s.edge_theta_over_l * s.edge_work[:, 2]
+    n = np.cross(x[f[:, 1]] - x[f[:, 0]], x[f[:, 2]] - x[f[:, 0]])
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    n0, n1 = n[topo.edge_faces[:, 0]], n[topo.edge_faces[:, 1]]
+    e = x[topo.edges[:, 1]] - x[topo.edges[:, 0]]
+    e /= np.linalg.norm(e, axis=1)[:, None]
+    reference = np.arctan2(np.einsum("ij,ij->i", np.cross(n0, n1), e), np.einsum("ij,ij->i", n0, n1))
+    assert np.max(np.abs(theta - reference)) < 1e-14
+    polynomial = np.abs(np.tan(0.5 * reference)) <= HALF_ANGLE_T_MAX
+    # (polynomial anywhere, atan2 anywhere): icosphere(0) has 41.8 degrees at every edge,
+    # the bipyramid larger angles still, icosphere(4) small ones only
+    expected = {"icosphere0": (False, True), "bipyramid": (False, True), "icosphere4": (True, False)}
+    assert (polynomial.any(), (~polynomial).any()) == expected.get(name, (True, True))
 
 
 # ------------------------------------------------------------------ area and volume values

@@ -1,7 +1,19 @@
 """The one place numba flags are set: every kernel in vwsim is compiled through these.
 
-``cache=True`` so a second start loads compiled kernels from disk; ``fastmath`` stays off
-because finite-difference tests and bit-identical resume depend on IEEE semantics.
+``cache=True`` so a second start loads compiled kernels from disk. Floating point:
+
+- ``error_model="numpy"``: a division by zero gives inf or nan (which the run's guard
+  catches) instead of a check and a Python exception on every division (3% of the
+  membrane kernel).
+- ``fastmath={"contract"}``: a * b + c may be one fused multiply-add, rounded once. It is
+  as accurate or more, and deterministic for a given machine, so resume stays bit-identical;
+  a machine without FMA instructions rounds some sums differently (round-off only).
+- ``jit_kernel`` adds ``reassoc`` and ``nsz`` for the fused membrane kernel only: LLVM may
+  reorder its sums (another round-off, the same on every call and for 1 or 2 threads, as the
+  chunks are fixed). 5% of that kernel. No ``nnan``/``ninf``: the guard's isfinite checks
+  must stay.
+
+Measured with scripts/bench_membrane.py (docs/performance_notes.md, session 4).
 """
 import os
 
@@ -14,10 +26,20 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numba  # noqa: E402
 
-jit = numba.njit(cache=True, fastmath=False, nogil=True)
+_STRICT = frozenset({"contract"})
+_KERNEL = frozenset({"contract", "reassoc", "nsz"})
+
+jit = numba.njit(cache=True, fastmath=set(_STRICT), nogil=True, error_model="numpy")
 """Decorator for serial kernels."""
 
-jit_parallel = numba.njit(cache=True, fastmath=False, nogil=True, parallel=True)
+jit_parallel = numba.njit(cache=True, fastmath=set(_STRICT), nogil=True, parallel=True, error_model="numpy")
 """Decorator for kernels with ``numba.prange`` loops."""
+
+jit_kernel = numba.njit(cache=True, fastmath=set(_KERNEL), nogil=True, error_model="numpy")
+"""Serial passes of the fused membrane kernel (reassociation allowed, see above)."""
+
+jit_kernel_parallel = numba.njit(cache=True, fastmath=set(_KERNEL), nogil=True, parallel=True,
+                                 error_model="numpy")
+"""The fused membrane kernel's parallel driver."""
 
 prange = numba.prange

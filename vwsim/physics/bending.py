@@ -88,6 +88,29 @@ def _atan2(y, x):
     return math.copysign(t, y)
 
 
+# atan(t) for |t| <= HALF_ANGLE_T_MAX: t + t u P(u), u = t^2, P a degree-7 Chebyshev
+# interpolant of (atan(t) - t) / (t u) on u in [0, 1/16], evaluated by Estrin's scheme;
+# max relative error 1.1e-16 against long-double arctan (scripts/fit_atan.py reproduces the
+# coefficients and the error). The membrane kernel takes a dihedral angle as
+# 2 atan(tan(theta / 2)), which for |theta| up to 28 degrees (almost every edge of a
+# membrane mesh) costs one division and this polynomial instead of _atan2's two divisions
+# and branches.
+HALF_ANGLE_T_MAX = 0.25
+_ATAN_P = (-0.3333333333333329, 0.19999999999926443, -0.14285714262605764, 0.11111108272689307,
+           -0.09090734578057891, 0.07686387281864882, -0.06553496420383453, 0.0472412109375)
+
+
+@jit
+def _atan_small(t):
+    """atan(t) for |t| <= HALF_ANGLE_T_MAX, to round-off (see _ATAN_P)."""
+    c0, c1, c2, c3, c4, c5, c6, c7 = _ATAN_P
+    u = t * t
+    u2 = u * u
+    u4 = u2 * u2
+    p = ((c0 + c1 * u) + u2 * (c2 + c3 * u)) + u4 * ((c4 + c5 * u) + u2 * (c6 + c7 * u))
+    return t + t * u * p
+
+
 def bending_energy_forces(vertices, topology: Topology, kappa_b: float, H0: float = 0.0,
                           forces=None):
     """Canham-Helfrich bending energy E_bend = sum_i 2 kappa_b (H_i - H0)^2 A_i and its force.

@@ -25,11 +25,12 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from vwsim._numba import jit, jit_parallel, prange
+from vwsim._numba import jit as strict_jit
+from vwsim._numba import jit_kernel as jit, jit_kernel_parallel as jit_parallel, prange
 from vwsim.errors import MeshError
 from vwsim.geometry.topology import Topology, build_topology
 from vwsim.physics.area import _area_penalty, _as_forces, _as_positions
-from vwsim.physics.bending import _atan2
+from vwsim.physics.bending import HALF_ANGLE_T_MAX, _atan2, _atan_small
 from vwsim.physics.tethers import _tether_stretch
 from vwsim.physics.volume import _volume_penalty
 
@@ -48,7 +49,7 @@ def _zero(a):
 
 @jit
 def _face_pass(x, faces, lo, hi, face_normal, bary, voronoi, sums):
-    """Faces lo..hi: N_f into face_normal (|N_f| = 2 A_f in column 3); A_f / 3 into ``bary``
+    """Faces lo..hi: N_f into face_normal (1 / |N_f| in column 3, |N_f| = 2 A_f); A_f / 3 into ``bary``
     and the Voronoi corner areas into ``voronoi`` (scattered, +=); sums[0:2] = (2 A, 6 V)
     of the range."""
     area2 = 0.0
@@ -67,10 +68,11 @@ def _face_pass(x, faces, lo, hi, face_normal, bary, voronoi, sums):
         ny = uz * vx - ux * vz
         nz = ux * vy - uy * vx
         nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+        inv_n = 1.0 / nn
         face_normal[f, 0] = nx
         face_normal[f, 1] = ny
         face_normal[f, 2] = nz
-        face_normal[f, 3] = nn
+        face_normal[f, 3] = inv_n
         area2 += nn
         # x_a . (x_b x x_c) = x_a . N_f
         vol6 += x[a, 0] * nx + x[a, 1] * ny + x[a, 2] * nz
@@ -84,7 +86,7 @@ def _face_pass(x, faces, lo, hi, face_normal, bary, voronoi, sums):
         uu = ux * ux + uy * uy + uz * uz
         vv = vx * vx + vy * vy + vz * vz
         uv = ux * vx + uy * vy + uz * vz
-        k8 = 0.125 / nn
+        k8 = 0.125 * inv_n
         ta = (uu + vv - 2.0 * uv) * uv * k8
         tb = vv * (uu - uv) * k8
         tc = uu * (vv - uv) * k8
@@ -95,12 +97,44 @@ def _face_pass(x, faces, lo, hi, face_normal, bary, voronoi, sums):
     sums[1] = vol6
 
 
+@strict_jit
+def _tether_walls(x, edges, lo, hi, edge_work, k_tether, l_min, l_max, forces):
+    """Edges lo..hi: the tether walls' force into ``forces`` (+=); returns their energy.
+
+    Compiled without reassociation: with it, this sparse, branchy loop took 0.2 ms instead
+    of 0.04 at 10,242 vertices (scripts/bench_membrane.py, all five terms, 1 thread)."""
+    e_tether = 0.0
+    for e in range(lo, hi):
+        le = edge_work[e, 2]
+        stretch = _tether_stretch(le, l_min, l_max)
+        if stretch == 0.0:
+            continue
+        e_tether += k_tether * stretch * stretch
+        if le == 0.0:
+            continue
+        i = np.uint64(edges[e, 0])
+        j = np.uint64(edges[e, 1])
+        # F_i = -V'(l) (x_i - x_j) / l
+        scale = 2.0 * k_tether * stretch / le
+        for d in range(3):
+            g = scale * (x[j, d] - x[i, d])
+            forces[i, d] += g
+            forces[j, d] -= g
+    return e_tether
+
+
 @jit
 def _edge_pass(x, edges, edge_faces, lo, hi, face_normal, edge_theta_over_l, edge_work, curvature,
                k_tether, l_min, l_max, forces, sums):
-    """Edges lo..hi: theta_e / l_e and (sin, cos) |N0||N1| and l_e of the dihedral; l_e theta_e
-    / 4 into ``curvature`` at both ends (+=); the tether walls' force into ``forces`` (+=)
-    and sums[2] = their energy."""
+    """Edges lo..hi: theta_e / l_e, and l_e into edge_work[:, 2]; l_e theta_e / 4 into
+    ``curvature`` at both ends (+=); the tether walls' force into ``forces`` (+=) and
+    sums[2] = their energy.
+
+    theta_e = 2 atan(t), t = tan(theta_e / 2) = sin / (1 + cos) of the unit normals' angle;
+    one division gives both t and 1 / l_e. |t| <= HALF_ANGLE_T_MAX takes the polynomial
+    _atan_small in the second loop, larger angles (and theta_e = pi, degenerate faces) _atan2
+    in the first.
+    """
     for e in range(lo, hi):
         i = np.uint64(edges[e, 0])
         j = np.uint64(edges[e, 1])
@@ -110,46 +144,46 @@ def _edge_pass(x, edges, edge_faces, lo, hi, face_normal, edge_theta_over_l, edg
         ey = x[j, 1] - x[i, 1]
         ez = x[j, 2] - x[i, 2]
         le = math.sqrt(ex * ex + ey * ey + ez * ez)
-        inv_l = 1.0 / le
         ax = face_normal[f0, 0]
         ay = face_normal[f0, 1]
         az = face_normal[f0, 2]
         bx = face_normal[f1, 0]
         by = face_normal[f1, 1]
         bz = face_normal[f1, 2]
+        q = face_normal[f0, 3] * face_normal[f1, 3]
         # f0 runs i -> j, so sin(theta) > 0 where the surface is convex
-        edge_work[e, 0] = ((ay * bz - az * by) * ex + (az * bx - ax * bz) * ey
-                           + (ax * by - ay * bx) * ez) * inv_l
-        edge_work[e, 1] = ax * bx + ay * by + az * bz
+        sin_l = ((ay * bz - az * by) * ex + (az * bx - ax * bz) * ey + (ax * by - ay * bx) * ez) * q
+        cos_t = (ax * bx + ay * by + az * bz) * q
+        one_cos = 1.0 + cos_t
+        d = le * one_cos
+        t = math.inf
+        r = 0.0
+        if d > 0.0:
+            r = 1.0 / d
+            t = sin_l * r
+        if abs(t) <= HALF_ANGLE_T_MAX:
+            edge_work[e, 0] = t
+            edge_work[e, 1] = one_cos * r  # 1 / l_e
+        else:  # rare: angles above 28 degrees, theta = pi, degenerate faces
+            edge_work[e, 0] = math.inf
+            edge_work[e, 1] = _atan2(sin_l / le, cos_t)
         edge_work[e, 2] = le
-        edge_theta_over_l[e] = inv_l
-    # atan2 in a loop of its own: kept apart, each loop's dependency chain is short enough
-    # for the CPU to overlap iterations (fused, the edge pass was 1.2x slower)
+    # the polynomial and the scatter in a loop of their own: kept apart, each loop's
+    # dependency chain is short enough for the CPU to overlap iterations (fused, the
+    # kernel was 6% slower)
     for e in range(lo, hi):
-        theta = _atan2(edge_work[e, 0], edge_work[e, 1])
-        edge_theta_over_l[e] *= theta
+        t = edge_work[e, 0]
+        if t != math.inf:
+            theta = 2.0 * _atan_small(t)
+            inv_l = edge_work[e, 1]
+        else:
+            theta = edge_work[e, 1]
+            inv_l = 1.0 / edge_work[e, 2]
+        edge_theta_over_l[e] = theta * inv_l
         m = 0.25 * edge_work[e, 2] * theta
         curvature[np.uint64(edges[e, 0])] += m
         curvature[np.uint64(edges[e, 1])] += m
-    e_tether = 0.0
-    if k_tether > 0.0:
-        for e in range(lo, hi):
-            le = edge_work[e, 2]
-            stretch = _tether_stretch(le, l_min, l_max)
-            if stretch == 0.0:
-                continue
-            e_tether += k_tether * stretch * stretch
-            if le == 0.0:
-                continue
-            i = np.uint64(edges[e, 0])
-            j = np.uint64(edges[e, 1])
-            # F_i = -V'(l) (x_i - x_j) / l
-            scale = 2.0 * k_tether * stretch / le
-            for d in range(3):
-                g = scale * (x[j, d] - x[i, d])
-                forces[i, d] += g
-                forces[j, d] -= g
-    sums[2] = e_tether
+    sums[2] = _tether_walls(x, edges, lo, hi, edge_work, k_tether, l_min, l_max, forces) if k_tether > 0.0 else 0.0
 
 
 @jit
@@ -220,7 +254,7 @@ def _force_pass(x, faces, face_edges, lo, hi, face_normal, edge_theta_over_l, ve
         da = p11 + p01
         db = p00 + p01
         dc = -p01
-        inv_n = 1.0 / face_normal[f, 3]
+        inv_n = face_normal[f, 3]
         inv_n2 = inv_n * inv_n
         # dihedral part: N / |N|^2 times D_{k+1} (c_{k+2} - c_k) + D_{k+2} (c_{k+1} - c_k)
         alpha_a = inv_n2 * (db * (c2 - c0) + dc * (c1 - c0)) + gv6
@@ -283,9 +317,9 @@ def _membrane_kernel(x, faces, edges, edge_faces, face_edges,
     reference_areas (Nv,) > 0 the local-area reference A_i0. The scratch arrays
     (``MembraneScratch``, in this order) are overwritten; on return they hold
     ``vertex_area`` (Nv,) barycentric A_i, ``vertex_H`` (Nv,) mean curvature H_i,
-    ``face_normal`` (F, 4) outward area vector N_f with |N_f| = 2 A_f in column 3,
-    ``edge_theta_over_l`` (E,) theta_e / l_e, ``edge_work`` (E, 3) the dihedral's sine and
-    cosine times |N0||N1| and l_e, ``vertex_work`` (Nv, 3) kappa_b (H_i - H0),
+    ``face_normal`` (F, 4) outward area vector N_f with 1 / |N_f| in column 3 (|N_f| = 2 A_f),
+    ``edge_theta_over_l`` (E,) theta_e / l_e, ``edge_work`` (E, 3) tan(theta_e / 2) and 1 / l_e,
+    or inf and theta_e where the edge pass took atan2, and l_e, ``vertex_work`` (Nv, 3) kappa_b (H_i - H0),
     kappa_b (H_i^2 - H0^2) / 3 and dE_loc/dA_i, ``vertex_voronoi`` (Nv,) the Voronoi A_i,
     and ``energies`` (7,) = (E_bend, E_a, E_v, A, V, E_loc, E_tether); ``chunk_vertex``
     (3, Nv), ``chunk_forces`` (Nv, 3) and ``chunk_sums`` (2, 8) are chunk 1's accumulators.
