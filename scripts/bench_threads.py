@@ -4,13 +4,13 @@ Usage:
 
     .venv/bin/python scripts/bench_threads.py                 # 1 and 2 threads, idle
     .venv/bin/python scripts/bench_threads.py --busy          # with one CPU-bound process beside it
-    OMP_WAIT_POLICY=ACTIVE .venv/bin/python scripts/bench_threads.py --busy
+    OMP_WAIT_POLICY=PASSIVE .venv/bin/python scripts/bench_threads.py --busy
 
 Calls the kernel (all terms on, 10,242-vertex icosphere renumbered as a run's mesh) for
 ``--seconds`` per thread count and prints the median, mean and 90th percentile wall time
 per call. ``--busy`` starts a spinning Python process for the duration, the situation of a
 run on a shared workstation; docs/performance_notes.md has the numbers and why vwsim sets
-OMP_WAIT_POLICY=PASSIVE by default.
+GOMP_SPINCOUNT=1000 by default.
 """
 import argparse
 import os
@@ -50,7 +50,8 @@ def main():
 
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.busy else None
     try:
-        print(f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}, busy neighbour: {bool(busy)}")
+        waits = ", ".join(f"{k}={os.environ.get(k)}" for k in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "KMP_BLOCKTIME"))
+        print(f"{waits}, busy neighbour: {bool(busy)}")
         for n in (1, 2):
             numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
             for _ in range(50):

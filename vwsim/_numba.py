@@ -17,12 +17,18 @@ Measured with scripts/bench_membrane.py (docs/performance_notes.md, session 4).
 """
 import os
 
-# Parallel kernels wait at a barrier between passes. OpenMP's default is to spin there,
-# which is fastest on idle cores but ruinous when the cores are shared: with one other
-# busy process on this 2-core machine the two-thread membrane kernel took 40 ms a call
-# instead of 1.9 (docs/performance_notes.md). Passive waiting sleeps instead. Set before
-# numba starts its OpenMP pool; an OMP_WAIT_POLICY already in the environment wins.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# Parallel kernels wait at a barrier between passes, and between kernels. GNU OpenMP's
+# default is to spin there 300,000 times before sleeping: fastest on idle cores, ruinous
+# on shared ones (with one other busy process on this 2-core machine the two-thread
+# membrane kernel took 40 ms a call instead of 1.9). OMP_WAIT_POLICY=PASSIVE sleeps at
+# once, but then every parallel region pays a wake-up (~15 us; 75 us a membrane call, 0.09
+# ms a step at 10,242). A short spin, 1,000 rounds, keeps the threads awake across one
+# step's regions and bounds the cost on shared cores (docs/performance_notes.md, session 4).
+# Set before numba starts its OpenMP pool; any wait setting already in the environment
+# wins. KMP_BLOCKTIME=0 is the passive policy of Intel's OpenMP, if numba uses that one.
+if not any(k in os.environ for k in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "KMP_BLOCKTIME")):
+    os.environ["GOMP_SPINCOUNT"] = "1000"
+    os.environ["KMP_BLOCKTIME"] = "0"
 
 import numba  # noqa: E402
 
