@@ -2,6 +2,7 @@
 
     .venv/bin/python scripts/bench_adhesion.py [--repeat 500] [--schemes vertex_to_surface ...]
                                                [--areas reference voronoi barycentric] [--no-scan]
+                                               [--threads 1]
 
 The vesicle is a 10,242-vertex icosphere of radius 1. The particle (centre (0, 0, 1)) is a
 642-vertex icosphere of radius 0.4 or a 728-vertex superellipsoid cube x^6 + y^6 + z^6 =
@@ -10,21 +11,26 @@ vertices of the vesicle cap within 45 degrees of the north pole at their own den
 paper's R_p = 0.3 sphere and 0.2 cube hold only about 900 and 700). The cap is laid onto the
 particle: polar angle theta in [0, 45 deg] maps to the direction at 150 deg theta / 45 deg from
 the particle's south pole, on the smooth surface plus a random gap in [0, 0.3 r_c).
-r_c = default_cutoff(mean edge) = 0.057. Prints the median (and minimum) wall time of
-AdhesionModel.energy_forces per scheme and vertex area (the closest-point query runs on two
-cores above 256 points; NUMBA_NUM_THREADS=1 for one), called as the Simulation calls it (with the Topology's vertex-face CSR, "csr") and with the full face scan
-("scan"), and the model build time.
+r_c = default_cutoff(mean edge) = 0.057. Prints the median (and minimum) wall time of one
+adhesion pass per scheme and vertex area (the closest-point query runs on two cores above
+256 points; ``--threads 1`` for one): "run", the unchecked ``AdhesionModel._energy_forces``
+exactly as Simulation.compute_forces calls it every step (issue 4's figure); "csr" and
+"scan", the public ``energy_forces`` with its argument checks, given the Topology's
+vertex-face CSR or scanning all faces; and the model build time. "reference" is the run's
+default (fixed vertex areas, edge-midpoint quadrature).
 The synthetic cap is not an equilibrium shape: its rim triangles are stretched across to the
 unwrapped vesicle and the cube mapping is not area preserving, so chi can exceed 1 here.
 """
 import argparse
 import time
 
+import numba
 import numpy as np
 import trimesh
 
 from vwsim.geometry.topology import build_topology
 from vwsim.physics.adhesion import AdhesionModel, default_cutoff
+from vwsim.dynamics.simulation import _NO_CSR
 
 SPHERE_RADIUS, CUBE_RADIUS = 0.4, 0.3
 
@@ -87,7 +93,12 @@ def main():
     parser.add_argument("--areas", nargs="+", default=["reference", "voronoi", "barycentric"],
                         help="reference: fixed vertex areas with the edge-midpoint quadrature (the default of a run)")
     parser.add_argument("--no-scan", action="store_true", help="time only the CSR call")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="numba threads (default NUMBA_NUM_THREADS); the surface query uses 2 above 256 points")
     args = parser.parse_args()
+    if args.threads:
+        numba.set_num_threads(args.threads)
+    print(f"numba threads: {numba.get_num_threads()}")
     rng = np.random.default_rng(0)
     sphere = trimesh.creation.icosphere(subdivisions=3, radius=SPHERE_RADIUS)
     particles = {"sphere": (np.array(sphere.vertices), np.array(sphere.faces)),
@@ -110,22 +121,33 @@ def main():
                                       radius=SPHERE_RADIUS, area=area, reference_areas=fixed)
                 build = time.perf_counter() - t0
                 forces = np.zeros_like(x)
-                for how, vf in (("csr", csr), ("scan", None))[:1 if args.no_scan else 2]:
-                    # the edge-midpoint quadrature walks the contacts' one-ring: the Topology's CSR,
-                    # as the Simulation passes it
-                    edges, vn = topology.edges, (topology.vn_ptr, topology.vn_idx)
-                    result = model.energy_forces(x, faces, centre, q, forces, vertex_faces=vf, edges=edges,
-                                                 vertex_neighbours=vn)  # warm up
+                edges, vn = topology.edges, (topology.vn_ptr, topology.vn_idx)
+                dist, closest = np.empty(len(x)), np.empty((len(x), 3))
+                nb = vn if model.quadrature == "edge_midpoints" else (_NO_CSR, _NO_CSR)
+                calls = {
+                    # the edge-midpoint quadrature walks the contacts' one-ring: the Topology's CSR
+                    "csr": lambda: model.energy_forces(x, faces, centre, q, forces, vertex_faces=csr, edges=edges,
+                                                       vertex_neighbours=vn),
+                    "scan": lambda: model.energy_forces(x, faces, centre, q, forces, vertex_faces=None, edges=edges,
+                                                        vertex_neighbours=vn),
+                    # exactly as Simulation.compute_forces calls it: the unchecked entry, own arrays
+                    "run": lambda: model._energy_forces(x, topology.faces, _NO_CSR, _NO_CSR, *nb, centre, q, forces,
+                                                        dist, closest),
+                }
+                for how, call in calls.items():
+                    if how == "scan" and args.no_scan:
+                        continue
+                    result = call()  # warm up
                     times = []
                     for _ in range(args.repeat):
                         t0 = time.perf_counter()
-                        model.energy_forces(x, faces, centre, q, forces, vertex_faces=vf, edges=edges,
-                                            vertex_neighbours=vn)
+                        call()
                         times.append(time.perf_counter() - t0)
                     print(f"{shape:6s} Np={len(pv):4d} {scheme:18s} {area:11s} {how:4s}: median "
                           f"{1e3 * np.median(times):.3f} ms (min {1e3 * np.min(times):.3f}), "
                           f"contacts={result.contact_vertices}, chi={result.wrapping_fraction:.3f}, "
                           f"build {build:.2f} s")
+
 
 if __name__ == "__main__":
     main()

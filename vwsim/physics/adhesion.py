@@ -297,28 +297,44 @@ def _assemble_midpoints(x, fixed_area, nb_ptr, nb_idx, dist, contacts, grad, n_c
     vertex scheme with dE/dd_i in place of W'(d_i) a_i.
     """
     nv = x.shape[0]
-    slope = np.zeros(nv)  # dE_adh/dd_i
+    slope = np.empty(nv)  # dE_adh/dd_i, set at the contacts (the only entries read)
+    # per contact, once: exp(-d_i / (2 rho)), so that an edge's Morse factor
+    # exp(-(d_i + d_j) / (2 rho)) is a product instead of an exp, and the switch S(d_i), S'(d_i)
+    half_exp = np.empty(nv)
+    switch = np.empty(nv)
+    dswitch = np.empty(nv)
     energy = 0.0
     for n in range(n_contact):
         i = contacts[n]
-        wi, dwi = _switched_morse(dist[i], U, rho, r_s, r_c)
-        energy += 0.5 * fixed_area[i] * wi
-        slope[i] += 0.5 * fixed_area[i] * dwi
+        h = math.exp(-0.5 * dist[i] / rho)
+        si, dsi = _switch(dist[i], r_s, r_c)
+        half_exp[i] = h
+        switch[i] = si
+        dswitch[i] = dsi
+        # the vertex's own term a_i / 2 W(d_i), W = V S, with exp(-d_i / rho) = h^2
+        e1 = h * h
+        v = U * (e1 * e1 - 2.0 * e1)
+        dv = U * (-2.0 * e1 * e1 + 2.0 * e1) / rho
+        energy += 0.5 * fixed_area[i] * v * si
+        slope[i] = 0.5 * fixed_area[i] * (dv * si + v * dsi)
     for n in range(n_contact):
         i = contacts[n]
-        di = dist[i]
+        hi = half_exp[i]
+        si = switch[i]
+        dsi = dswitch[i]
         for k in range(nb_ptr[i], nb_ptr[i + 1]):
             j = nb_idx[k]
-            dj = dist[j]
-            if j < i or not dj < r_c:
+            if j < i or not dist[j] < r_c:
                 continue
-            weight = (fixed_area[i] + fixed_area[j]) / 12.0
-            v, dv = _morse(0.5 * (di + dj), U, rho)
-            si, dsi = _switch(di, r_s, r_c)
-            sj, dsj = _switch(dj, r_s, r_c)
+            weight = (fixed_area[i] + fixed_area[j]) * (1.0 / 12.0)
+            # V and dV/dd of the Morse potential at the midpoint distance (d_i + d_j) / 2
+            e1 = hi * half_exp[j]
+            v = U * (e1 * e1 - 2.0 * e1)
+            dv = U * (-2.0 * e1 * e1 + 2.0 * e1) / rho
+            sj = switch[j]
             energy += weight * v * si * sj
             slope[i] += weight * (0.5 * dv * si * sj + v * dsi * sj)
-            slope[j] += weight * (0.5 * dv * si * sj + v * si * dsj)
+            slope[j] += weight * (0.5 * dv * si * sj + v * si * dswitch[j])
     chi = energy / (-U * area_p)
     energy_umb = 0.5 * umb_k * (chi - umb_chi0) ** 2
     scale = 1.0 - umb_k * (chi - umb_chi0) / (U * area_p)
