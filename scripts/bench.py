@@ -355,6 +355,33 @@ def adhesion_fn(sim):
     return lambda: a._energy_forces(sim.x, t.faces, _NO_CSR, _NO_CSR, *nb, sim.c[0], sim.q, F, d, cl)
 
 
+def adhesion_cap_fn():
+    """Issue 4's adhesion configuration (scripts/bench_adhesion.py): a 10,242-vertex icosphere whose
+    1,507-vertex polar cap lies on the 728-vertex superellipsoid cube, the reference vertex area and
+    the edge-midpoint quadrature (a run's defaults); the pass exactly as Simulation.compute_forces
+    calls it. Returns (fn, contacts)."""
+    import numpy as np
+    import trimesh
+
+    import bench_adhesion as ba
+    from vwsim.dynamics.simulation import _NO_CSR
+    from vwsim.geometry.topology import build_topology
+    from vwsim.physics.adhesion import AdhesionModel, default_cutoff
+
+    pv, pf = ba.superellipsoid_cube(ba.CUBE_RADIUS)
+    cutoff = default_cutoff(float(np.mean(trimesh.creation.icosphere(subdivisions=5).edges_unique_length)))
+    x, faces, centre = ba.wrapped_vesicle("cube", cutoff, np.random.default_rng(0))
+    t = build_topology(faces, len(x))
+    model = AdhesionModel("vertex_to_surface", U=1.0, rho=0.01, cutoff=cutoff, body_vertices=pv, faces=pf,
+                          area="reference", reference_areas=np.full(len(x), 4 * np.pi / len(x)))
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    F, dist, closest = np.zeros_like(x), np.empty(len(x)), np.empty((len(x), 3))
+
+    def call():
+        return model._energy_forces(x, t.faces, _NO_CSR, _NO_CSR, t.vn_ptr, t.vn_idx, centre, q, F, dist, closest)
+    return call, call().contact_vertices
+
+
 def output_fns(sim, outdir: Path):
     from vwsim.io.checkpoint import write_checkpoint
     from vwsim.io.frames import FrameWriter
@@ -974,9 +1001,17 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
             f"{p10[f'membrane@{t1}'].med:.3f}; on {t2} threads {p10[f'add_forces@{t2}'].med:.3f}) | "
             f"{verdict(af1, 1.5, 'ms')} |")
         a2, a1 = r10[f"adh_v2s@{t2}"].med, r10[f"adh_v2s@{t1}"].med
-        add(f"| (issue 4) adhesion pass, 10,242 / 702, <= 0.3 ms ({t2} threads) | {a2:.3f} ms with "
-            f"{r10['contacts']} contacts ({a1:.3f} on {t1}; the issue's figure is for ~1,500) | "
-            f"{verdict(a2, 0.3, 'ms')} |")
+        cap = res.get("adhesion_cap")
+        if cap:
+            c2, c1 = cap[t2].med, cap[t1].med
+            add(f"| (issue 4) adhesion pass, 10,242 vertices with ~1,500 in the cutoff, <= 0.3 ms ({t2} threads) | "
+                f"{c2:.3f} ms with {cap['contacts']} contacts on the 728-vertex cube (scripts/bench_adhesion.py's "
+                f"cap; {c1:.3f} on {t1}); in the step above, 10,242 / 702 with {r10['contacts']} contacts, "
+                f"{a2:.3f} ms ({a1:.3f} on {t1}) | {verdict(c2, 0.3, 'ms')} |")
+        else:
+            add(f"| (issue 4) adhesion pass, 10,242 / 702, <= 0.3 ms ({t2} threads) | {a2:.3f} ms with "
+                f"{r10['contacts']} contacts ({a1:.3f} on {t1}; the issue's figure is for ~1,500) | "
+                f"{verdict(a2, 0.3, 'ms')} |")
     add("")
     if t10:
         s2562 = S[2562]["parts"] if 2562 in S and S[2562]["parts"] else None
@@ -1347,6 +1382,10 @@ def main(argv=None):
         + ", ".join(f"{v.fmt()} ms on {n}" for n, v in res["probe_start"].items()))
     for nv in nvs:
         res["sizes"][nv] = bench_size(nv, nps, log)
+    cap, cap_contacts = adhesion_cap_fn()
+    res["adhesion_cap"] = {"contacts": cap_contacts, **{n: time_calls(cap, n_threads=n) for n in THREADS}}
+    log(f"adhesion pass, {cap_contacts} contacts on the cube (bench_adhesion's cap): "
+        + ", ".join(f"{res['adhesion_cap'][n].fmt()} ms on {n}" for n in THREADS))
     # profile and dispatch at the target size
     if 10242 in nvs:
         from vwsim.dynamics.simulation import Simulation
