@@ -765,7 +765,9 @@ def thread_info() -> dict:
         layer = f"not yet chosen (config: {numba.config.THREADING_LAYER})"
     return {"numba_num_threads": numba.config.NUMBA_NUM_THREADS, "get_num_threads": numba.get_num_threads(),
             "env": os.environ.get("NUMBA_NUM_THREADS"), "kernels": list(kernels), "parallel_kernels": parallel,
-            "n_kernels": len(kernels), "threading_layer": layer, "timed_at": list(THREADS)}
+            "n_kernels": len(kernels), "threading_layer": layer, "timed_at": list(THREADS),
+            # as vwsim._numba left them (it sets a short spin unless one of these is set)
+            "wait": {k: os.environ.get(k) for k in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "KMP_BLOCKTIME")}}
 
 
 def machine_info() -> dict:
@@ -906,8 +908,9 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
         + (f": **here {t2} threads ran at {busy:.2f}x the {t1}-thread time, so the {t2}-thread figures of this "
            "run are not to be trusted.**" if busy > PROBE_BUSY_RATIO else "."))
     par_k = th["parallel_kernels"]
+    waits = ", ".join(f"{k} = {v}" for k, v in th.get("wait", {}).items() if v is not None) or "none set"
     add(f"- Threads: numba has {th['numba_num_threads']} threads (NUMBA_NUM_THREADS = {th['env'] or 'unset'}; "
-        f"threading layer {th['threading_layer']}). Of the run's {th['n_kernels']} kernels "
+        f"threading layer {th['threading_layer']}; OpenMP wait: {waits}). Of the run's {th['n_kernels']} kernels "
         f"({', '.join(f'`{k}`' for k in th['kernels'])}) "
         + (f"**{len(par_k)} are parallel**: {', '.join(f'`{k}`' for k in par_k)} (each a `prange` over 2 fixed "
            "chunks, so the results do not depend on the thread count); the others are serial. "
