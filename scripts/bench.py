@@ -236,6 +236,8 @@ def integration_fns(sim) -> dict:
     """One inner step's integrator kernels as Simulation.advance calls them, on copies of the
     state: 'integration' all of them, 'kick_open' (the closing B of a step fused with the next
     step's B A O A, two cores) and 'max_speed2' (the runaway guard, two cores) alone."""
+    import numpy as np
+
     from vwsim.dynamics.integrators import kick_open, max_speed2, particle_close, particle_open
     from vwsim.dynamics.simulation import _NO_NOISE
 
@@ -247,17 +249,18 @@ def integration_fns(sim) -> dict:
     tr, ro = par.translates, par.rotates
     # kT = 0 in the bench case: the noise arguments are not read (as in advance)
     noise, noise_p, noise_r = v, _NO_NOISE, _NO_NOISE[0]
+    work2 = np.empty(2)  # max_speed2's scratch, as advance() keeps one
 
     def step():
         particle_open(c, vc, fp, inv_mp, q, L, tp, inertia, h, sim.decay_p, sim.sigma_p, noise_p, sim.decay_r,
                       sim.sigma_r, noise_r, tr, ro)
         math.isfinite(sim.e_potential)
-        max_speed2(v)
+        max_speed2(v, work2)
         particle_close(vc, fp, inv_mp, q, L, tp, h, tr, ro)
         kick_open(x, v, F, inv_m, h, sim.decay_v, sim.sigma_v, noise)
     return {"integration": step,
             "kick_open": lambda: kick_open(x, v, F, inv_m, h, sim.decay_v, sim.sigma_v, noise),
-            "max_speed2": lambda: max_speed2(v)}
+            "max_speed2": lambda: max_speed2(v, work2)}
 
 
 def surface_query_fn(sim):

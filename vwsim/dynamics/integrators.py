@@ -187,10 +187,10 @@ def closing_kick(velocities, forces, inv_mass, half_dt):
 
 
 @jit_parallel
-def max_speed2(velocities):
-    """The largest |v|^2 over the vertices, inf if any is NaN (the runaway guard)."""
+def max_speed2(velocities, half):
+    """The largest |v|^2 over the vertices, inf if any is NaN (the runaway guard); ``half`` a
+    (2,) float64 scratch for the two chunks' maxima (so the step loop allocates nothing)."""
     n = velocities.shape[0]
-    half = np.zeros(2)
     for t in prange(2):
         m = 0.0
         for i in range(0 if t == 0 else n // 2, n // 2 if t == 0 else n):

@@ -260,6 +260,7 @@ class Simulation:
         x, v = self.x, self.v
         thermal = self.kT > 0
         rng = self.rng
+        speed_work = np.empty(2)  # max_speed2's scratch, once per advance() call
 
         def draw():  # in this order: vertices, particle translation, rotation
             if not thermal:
@@ -281,7 +282,7 @@ class Simulation:
             self.compute_forces()
             if not math.isfinite(self.e_potential):
                 raise UnstableSimulationError(self.step_count, "the energy became non-finite")
-            if max_speed2(v) > max_v2:
+            if max_speed2(v, speed_work) > max_v2:
                 raise UnstableSimulationError(
                     self.step_count, f"runaway displacement: a vertex moved more than {MAX_STEP_FRACTION:g} "
                                      "mean edge lengths in one step")
