@@ -95,6 +95,20 @@ def simulation(*overrides) -> Simulation:
     return Simulation.from_case(case, _meshes(json.dumps(merged(geometry), sort_keys=True)))
 
 
+@pytest.mark.parametrize("kT", [0.0, 1e-4])
+def test_split_advance_is_bit_identical(kT):
+    """advance(a) then advance(b) is advance(a + b), bit for bit: a run's log, frame and
+    checkpoint calls cut it into such pieces, and its trajectory must not depend on where.
+    (The fused kick_open and the closing_kick + vertex_open pair at a cut must round alike.)"""
+    over = {"thermal": {"kT": kT}}
+    whole, split = simulation(over), simulation(over)
+    whole.advance(60)
+    for n in (1, 25, 34):
+        split.advance(n)
+    for name in ("x", "v", "c", "vc", "q", "Lb", "forces"):
+        assert np.array_equal(getattr(whole, name), getattr(split, name)), name
+
+
 def total_energy(sim) -> float:
     return sim.e_potential + sim.kinetic_energy()
 

@@ -5,13 +5,15 @@
 - ``error_model="numpy"``: a division by zero gives inf or nan (which the run's guard
   catches) instead of a check and a Python exception on every division (3% of the
   membrane kernel).
-- ``fastmath={"contract"}``: a * b + c may be one fused multiply-add, rounded once. It is
-  as accurate or more, and deterministic for a given machine, so resume stays bit-identical;
-  a machine without FMA instructions rounds some sums differently (round-off only).
-- ``jit_kernel`` adds ``reassoc`` and ``nsz`` for the fused membrane kernel only: LLVM may
-  reorder its sums (another round-off, the same on every call and for 1 or 2 threads, as the
-  chunks are fixed). 5% of that kernel. No ``nnan``/``ninf``: the guard's isfinite checks
-  must stay.
+- ``jit_kernel``, for the fused membrane kernel only: ``fastmath={"contract", "reassoc",
+  "nsz"}``. a * b + c may be one fused multiply-add, and LLVM may reorder sums: round-off,
+  the same on every call and for 1 or 2 threads (the chunks are fixed), 9% of that kernel.
+  No ``nnan``/``ninf``: the guard's isfinite checks must stay.
+- Every other kernel keeps strict IEEE arithmetic (``fastmath=False``). With contraction the
+  integrators' fused ``kick_open`` and its unfused pair (``closing_kick`` then
+  ``vertex_open``, where ``advance`` calls end and begin) rounded differently, so the
+  trajectory depended on where a run's log, frame and checkpoint calls cut it (tested now:
+  ``test_split_advance_is_bit_identical``).
 
 Measured with scripts/bench_membrane.py (docs/performance_notes.md, session 4).
 """
@@ -32,13 +34,12 @@ if not any(k in os.environ for k in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "KMP_B
 
 import numba  # noqa: E402
 
-_STRICT = frozenset({"contract"})
 _KERNEL = frozenset({"contract", "reassoc", "nsz"})
 
-jit = numba.njit(cache=True, fastmath=set(_STRICT), nogil=True, error_model="numpy")
+jit = numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
 """Decorator for serial kernels."""
 
-jit_parallel = numba.njit(cache=True, fastmath=set(_STRICT), nogil=True, parallel=True, error_model="numpy")
+jit_parallel = numba.njit(cache=True, fastmath=False, nogil=True, parallel=True, error_model="numpy")
 """Decorator for kernels with ``numba.prange`` loops."""
 
 jit_kernel = numba.njit(cache=True, fastmath=set(_KERNEL), nogil=True, error_model="numpy")
