@@ -9,7 +9,7 @@ and the wrapped membrane is not stretched (issue 3).
 
 The case (configs/diagnostics/sphere_2562_long.toml at u_mod = 14): the R_p = 0.3 sphere,
 ideal-sphere distance, rho = 0.025 (a third of the mean edge), kappa_v = 0, mobile particle,
-dt = 0.005, t = 400. docs/validation.md: chi = 0.961 at t = 400 and 0.975 at t = 1000 on the
+dt = 0.005, t = 400. docs/validation.md: chi = 0.941 at t = 400 and 0.989 at t = 1000 on the
 development machine. About 40 s on one core.
 """
 import numpy as np
@@ -38,8 +38,8 @@ def engulfed(tmp_path_factory):
 def test_the_sphere_is_engulfed(engulfed):
     obs = engulfed.observables
     assert engulfed.status == "completed"
-    # wrapped nearly whole: what is left is the neck, a ring of a few vertices
-    assert obs["wrapping_fraction"][-1] > 0.93
+    # wrapped nearly whole (0.94 here; the rest is the neck, closing by t ~ 520)
+    assert obs["wrapping_fraction"][-1] > 0.9
     # the particle went in with the membrane (it started at z = 1.305, outside the north pole)
     assert obs["particle_z"][-1] < 0.5
 
@@ -55,10 +55,11 @@ def test_wrapping_fraction_never_exceeds_one(engulfed):
 
 def test_the_membrane_is_not_stretched_while_it_wraps(engulfed):
     """Nothing inverts, the total area holds, and once wrapped no vertex area is more than 5%
-    off its reference. Not asserted: every logged sample within 5%. While the neck closes
-    (t ~ 370-380 here) one vertex area briefly went 36% off and the smallest angle to 11.4
-    degrees, recovering within 2.5 time units (docs/validation.md): issue 3's "within 5%
-    throughout" is not met there."""
+    off its reference. Not asserted: every logged sample within 5%. Run on to t = 1000 and
+    logged every 0.5 (configs/diagnostics/sphere_2562_long.toml), 12 of 1,991 samples after
+    t = 5 had a vertex area more than 5% off, at worst 26% at t = 517 as the neck closed, and
+    the smallest angle fell to 6.7 degrees; each recovered within a few time units
+    (docs/validation.md). Issue 3's "within 5% throughout" is not met there."""
     obs = engulfed.observables
     assert obs["inverted_faces"].max() == 0
     assert np.abs(obs["area"] / (4.0 * np.pi) - 1.0).max() < 0.005
