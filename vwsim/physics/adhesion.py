@@ -80,27 +80,15 @@ def default_cutoff(mean_edge_length: float, paper_cutoff: float = 0.05) -> float
 
 
 @jit
-def _switched_morse(d, U, rho, r_s, r_c):
-    """W(d) = V(d) S(d) and dW/dd (see the module docstring); (0, 0) for d >= r_c."""
-    if d >= r_c:
-        return 0.0, 0.0
-    e1 = math.exp(-d / rho)
-    v = U * (e1 * e1 - 2.0 * e1)
-    dv = U * (-2.0 * e1 * e1 + 2.0 * e1) / rho
-    if d <= r_s:
-        return v, dv
-    width = r_c - r_s
-    t = (d - r_s) / width
-    s = 1.0 - t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
-    ds = -30.0 * t * t * (1.0 - t) * (1.0 - t) / width
-    return v * s, dv * s + v * ds
+def _morse_of_exp(e1, U, rho):
+    """V and dV/dd of the Morse potential (Eq. 6) from e1 = exp(-d / rho)."""
+    return U * (e1 * e1 - 2.0 * e1), U * (-2.0 * e1 * e1 + 2.0 * e1) / rho
 
 
 @jit
 def _morse(d, U, rho):
     """V(d) and dV/dd, unswitched (Eq. 6)."""
-    e1 = math.exp(-d / rho)
-    return U * (e1 * e1 - 2.0 * e1), U * (-2.0 * e1 * e1 + 2.0 * e1) / rho
+    return _morse_of_exp(math.exp(-d / rho), U, rho)
 
 
 @jit
@@ -113,6 +101,18 @@ def _switch(d, r_s, r_c):
     width = r_c - r_s
     t = (d - r_s) / width
     return 1.0 - t * t * t * (10.0 - 15.0 * t + 6.0 * t * t), -30.0 * t * t * (1.0 - t) * (1.0 - t) / width
+
+
+@jit
+def _switched_morse(d, U, rho, r_s, r_c):
+    """W(d) = V(d) S(d) and dW/dd (see the module docstring); (0, 0) for d >= r_c."""
+    if d >= r_c:
+        return 0.0, 0.0
+    v, dv = _morse(d, U, rho)
+    if d <= r_s:
+        return v, dv
+    s, ds = _switch(d, r_s, r_c)
+    return v * s, dv * s + v * ds
 
 
 @jit
@@ -312,9 +312,7 @@ def _assemble_midpoints(x, fixed_area, nb_ptr, nb_idx, dist, contacts, grad, n_c
         switch[i] = si
         dswitch[i] = dsi
         # the vertex's own term a_i / 2 W(d_i), W = V S, with exp(-d_i / rho) = h^2
-        e1 = h * h
-        v = U * (e1 * e1 - 2.0 * e1)
-        dv = U * (-2.0 * e1 * e1 + 2.0 * e1) / rho
+        v, dv = _morse_of_exp(h * h, U, rho)
         energy += 0.5 * fixed_area[i] * v * si
         slope[i] = 0.5 * fixed_area[i] * (dv * si + v * dsi)
     for n in range(n_contact):
@@ -328,9 +326,7 @@ def _assemble_midpoints(x, fixed_area, nb_ptr, nb_idx, dist, contacts, grad, n_c
                 continue
             weight = (fixed_area[i] + fixed_area[j]) * (1.0 / 12.0)
             # V and dV/dd of the Morse potential at the midpoint distance (d_i + d_j) / 2
-            e1 = hi * half_exp[j]
-            v = U * (e1 * e1 - 2.0 * e1)
-            dv = U * (-2.0 * e1 * e1 + 2.0 * e1) / rho
+            v, dv = _morse_of_exp(hi * half_exp[j], U, rho)
             sj = switch[j]
             energy += weight * v * si * sj
             slope[i] += weight * (0.5 * dv * si * sj + v * dsi * sj)
