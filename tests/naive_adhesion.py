@@ -179,12 +179,19 @@ def weights(x, faces, area):
 
 
 def energy_vertex_to_vertex(x, faces, particle_vertices, particle_faces, U, rho, r_switch, r_cut, area="voronoi",
-                            edges=None):
+                            edges=None, bond_sign="one_ring"):
+    """Bond lengths |x_i - X_j|, negative for a vertex inside the particle: by the winding
+    number (bond_sign="one_ring", whose one-ring closest point is meant to judge the side
+    exactly as the whole surface does), or by n_j . (x_i - X_j) < 0 ("vertex_normal")."""
     normals = vertex_pseudonormals(particle_vertices, particle_faces)
     d = np.full(len(x), np.inf)  # unbonded vertices feel nothing
     for i, j in mutual_nearest_bonds(x, particle_vertices):
         r = x[i] - particle_vertices[j]
-        d[i] = np.linalg.norm(r) * (1.0 if np.dot(r, normals[j]) >= 0.0 else -1.0)
+        if bond_sign == "one_ring":
+            inside = winding_numbers(x[i:i + 1], particle_vertices, particle_faces)[0] > 0.5
+        else:
+            inside = np.dot(r, normals[j]) < 0.0
+        d[i] = -np.linalg.norm(r) if inside else np.linalg.norm(r)
     return _energy(d, x, faces, area, edges, U, rho, r_switch, r_cut)
 
 

@@ -148,8 +148,9 @@ def wrapped_vesicle(pverts, pfaces, rng, lo=-0.4 * CUTOFF, hi=1.2 * CUTOFF, sche
         x = base + jitter + offset[:, None] * normals
         if scheme == "surface":
             bad = unstable_for_surface(query, pfaces, x)
-        else:
-            bad = unstable_for_vertices(x, pverts, pnormals, CUTOFF + 0.01)
+        else:  # ... and the one-ring sign flips where the surface is crossed
+            bad = (unstable_for_vertices(x, pverts, pnormals, CUTOFF + 0.01)
+                   | (np.abs(query.signed_distance(x, exact=True)[0]) < 2 * DELTA))
         if not bad.any():
             return x, np.asarray(mesh.faces, np.int64)
         offset[bad] = rng.uniform(lo, hi, bad.sum())
@@ -266,6 +267,55 @@ def test_energy_matches_naive_for_all_schemes_including_deep_inside_vertices(are
     assert dist["vertex_to_vertex"][1] == pytest.approx(-0.07, abs=1e-12)  # bonded
     assert np.isinf(dist["vertex_to_vertex"][0])  # not a mutual nearest pair: no bond, no force
     assert dist["analytic_sphere"][0] == pytest.approx(-0.25)
+
+
+def test_vertex_normal_bond_sign_is_the_literal_reading():
+    rng = np.random.default_rng(2)
+    V, F = icosphere()  # curved: on the flat faces of a box the two readings agree
+    x_body, faces = wrapped_vesicle(V, F, rng, lo=-0.2 * CUTOFF, hi=1.0 * CUTOFF)
+    c, q = pose()
+    x = to_lab(x_body, c, q)
+    args = (U, RHO, R_SWITCH, CUTOFF, "voronoi")
+    energies = {}
+    for sign in ("one_ring", "vertex_normal"):
+        model = AdhesionModel("vertex_to_vertex", U=U, rho=RHO, cutoff=CUTOFF, body_vertices=V, faces=F,
+                              bond_sign=sign)
+        energies[sign] = evaluate(model, x, faces, c, q)[0].energy
+        reference = naive.energy_vertex_to_vertex(x, faces, to_lab(V, c, q), F, *args, bond_sign=sign)
+        assert energies[sign] == pytest.approx(reference, rel=1e-12), sign
+    assert energies["one_ring"] != pytest.approx(energies["vertex_normal"], rel=1e-3)  # the two differ here
+
+
+def test_one_ring_sign_keeps_a_membrane_lying_on_the_particle_outside():
+    """A membrane laid 0.001 outside a 642-vertex sphere particle (R = 0.3), coarser than the
+    particle as in Figure 4 (162 vertices, edge 0.07 against 0.047) and laid out differently:
+    every bond is outside by the one-ring sign, as by the winding number, while the
+    particle-vertex normal calls many of them inside."""
+    V, F = icosphere(3, 0.3)
+    rot = quat_to_matrix(quat_from_axis_angle([0.3, -1.0, 0.4], 0.9))
+    m = trimesh.creation.icosphere(2, 1.0)
+    keep = np.asarray(m.vertices) @ rot.T
+    x_body = 0.301 * keep
+    faces = np.asarray(m.faces, np.int64)
+    c, q = np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])
+    assert np.all(naive.winding_numbers(x_body, V, F) < 0.5)
+    d, chi = {}, {}
+    for sign in ("one_ring", "vertex_normal"):
+        model = AdhesionModel("vertex_to_vertex", U=U, rho=RHO, cutoff=CUTOFF, body_vertices=V, faces=F,
+                              bond_sign=sign)
+        result, _, d[sign], _ = evaluate(model, x_body, faces, c, q)
+        chi[sign] = result.wrapping_fraction
+    bonded = np.isfinite(d["one_ring"])
+    assert bonded.sum() > 150
+    assert np.all(d["one_ring"][bonded] > 0) and chi["one_ring"] > 0.3
+    # the literal reading: bonds longer than sqrt(2 R gap) = 0.024 are "inside" and repelled
+    assert np.any(d["vertex_normal"][bonded] < 0) and chi["vertex_normal"] < 0
+    # a membrane 0.006 inside the sphere's faces is inside
+    inner = 0.98 * 0.3 * keep
+    assert np.all(naive.winding_numbers(inner, V, F) > 0.5)
+    model = AdhesionModel("vertex_to_vertex", U=U, rho=RHO, cutoff=CUTOFF, body_vertices=V, faces=F)
+    d_in = evaluate(model, inner, faces, c, q)[2]
+    assert np.isfinite(d_in).sum() > 150 and np.all(d_in[np.isfinite(d_in)] < 0)
 
 
 # --- exact forces: finite differences -------------------------------------------------------

@@ -90,6 +90,7 @@ BAD = [
     ("[particle]\nshape = \"cube\"\nradius = 0.3\n", "particle.radius", "unknown key"),
     ("[adhesion]\nscheme = \"analytic_sphere\"\n", "adhesion.scheme", "particle.shape = 'sphere'"),
     ("[adhesion]\ncutoff = \"large\"\n", "adhesion.cutoff", "expected one of auto"),
+    ("[adhesion]\nbond_sign = \"normal\"\n", "adhesion.bond_sign", "expected one of one_ring"),
     ("[umbrella]\nk = -1\n", "umbrella.k", ">= 0"),
     ("[thermal]\nkT = -0.1\n", "thermal.kT", ">= 0"),
     ("[vesicle]\nrelax = 1\n", "vesicle.relax", "true or false"),
@@ -148,3 +149,4 @@ def test_the_case_vocabulary_matches_the_adhesion_model():
     assert config.SCHEMES == adhesion.SCHEMES
     assert config.VERTEX_AREAS == adhesion.VERTEX_AREAS
     assert config.QUADRATURES == adhesion.QUADRATURES
+    assert config.BOND_SIGNS == adhesion.BOND_SIGNS

@@ -31,6 +31,7 @@ PARTICLE_SHAPES = ("sphere", "cube", "rod", "rounded_cube", "bowl", "tetrahedron
 SCHEMES = ("vertex_to_surface", "vertex_to_vertex", "analytic_sphere")
 VERTEX_AREAS = ("reference", "voronoi", "barycentric")  # adhesion vertex weight A_i (docs/adhesion.md)
 QUADRATURES = ("auto", "edge_midpoints", "vertices")  # adhesion quadrature (docs/adhesion.md)
+BOND_SIGNS = ("one_ring", "vertex_normal")  # vertex_to_vertex inside test (docs/adhesion.md)
 SITES = ("north_pole", "south_pole", "waist", "dimple")
 ORIENTATIONS = ("corner", "face", "edge", "tip", "side", "rim", "concave", "convex", "identity")
 MOBILITY = ("all", "none", "translation", "rotation")
@@ -146,6 +147,7 @@ class AdhesionConfig:
     cutoff: float | str = "auto"
     vertex_area: str = "reference"
     quadrature: str = "auto"
+    bond_sign: str = "one_ring"
 
 
 @dataclass(frozen=True)
@@ -471,6 +473,7 @@ def _parse_adhesion(sec: dict) -> AdhesionConfig:
         cutoff=cutoff,
         vertex_area=vertex_area,
         quadrature=quadrature,
+        bond_sign=_choice("adhesion.bond_sign", sec.get("bond_sign", d.bond_sign), BOND_SIGNS),
     )
 
 

@@ -145,6 +145,7 @@ class Simulation:
                                           radius=radius, umbrella_k=case.umbrella.k,
                                           umbrella_chi0=case.umbrella.chi0, area=adh.vertex_area,
                                           reference_areas=self.reference_areas, quadrature=adh.quadrature,
+                                          bond_sign=adh.bond_sign,
                                           surface=cached_mesh_query(self.particle_body, self.particle_faces,
                                                                     self.cutoff)
                                           if adh.scheme == "vertex_to_surface" else None)

@@ -54,13 +54,14 @@ import numpy as np
 
 from vwsim._numba import jit
 from vwsim.errors import ConfigError
-from vwsim.geometry.closest_point import (_count_box_cells, _fill_box_cells, bin_boxes, bounding_sphere,
+from vwsim.geometry.closest_point import (_count_box_cells, _fill_box_cells, _tri_test, bin_boxes, bounding_sphere,
                                           build_mesh_query, closed_mesh_areas, cutoff_signed_distances,
-                                          grid_geometry, nearest_point, vertex_pseudonormals)
+                                          feature_pseudonormals, grid_geometry, nearest_point, vertex_pseudonormals)
 from vwsim.geometry.rotation import quat_to_matrix
 from vwsim.physics.local_area import AREAS, _add_weighted_area_forces, _vertex_areas
 
 SCHEMES = ("vertex_to_surface", "vertex_to_vertex", "analytic_sphere")
+BOND_SIGNS = ("one_ring", "vertex_normal")  # vertex_to_vertex: how inside is judged
 _NO_CSR = np.empty(0, dtype=np.int64)  # vertex_faces not given: the area pass scans every face
 _NO_AREA = np.empty(0, dtype=np.float64)  # area != "reference": A_i from the mesh
 VERTEX_AREAS = ("reference",) + AREAS
@@ -436,9 +437,34 @@ def _vertex_to_surface(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb
 
 
 @jit
+def _bond_inside(px, py, pz, j, pverts, pnormals, one_ring, ptri, pfeat, pvf_ptr, pvf_idx):
+    """Is body-frame point p inside the particle, judged from its bonded particle vertex j?
+
+    one_ring: by the closest point of the faces around j and that feature's pseudonormal
+    (exact wherever the surface's closest point lies in j's one-ring); otherwise by the
+    vertex pseudonormal, n_j . (p - X_j) < 0, which classes a point lying on a face of a
+    convex particle as inside once it is off X_j by more than about sqrt(2 R gap).
+    """
+    if not one_ring:
+        return (pnormals[j, 0] * (px - pverts[j, 0]) + pnormals[j, 1] * (py - pverts[j, 1])
+                + pnormals[j, 2] * (pz - pverts[j, 2])) < 0.0
+    best = np.inf
+    side = 0.0
+    for k in range(pvf_ptr[j], pvf_ptr[j + 1]):
+        f = pvf_idx[k]
+        qx, qy, qz, feat, r2 = _tri_test(px, py, pz, ptri, f)
+        if r2 < best:
+            best = r2
+            side = pfeat[f, feat, 0] * (px - qx) + pfeat[f, feat, 1] * (py - qy) + pfeat[f, feat, 2] * (pz - qz)
+    return side < 0.0
+
+
+@jit
 def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, c, R, sphere_centre, sphere_radius, pverts, pnormals,
-                      origin, h, shape, start, items, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
-    """Mutual-nearest vertex bonds (paper's Appendix), re-identified at every call.
+                      one_ring, ptri, pfeat, pvf_ptr, pvf_idx, origin, h, shape, start, items, U, rho, r_s, r_c, umb_k,
+                      umb_chi0, area_p, forces, dist, closest):
+    """Mutual-nearest vertex bonds (paper's Appendix), re-identified at every call; the sign
+    of d from _bond_inside.
 
     Candidates are the vesicle vertices whose nearest particle vertex is within
     D = max(r_c, the longest bond of a vertex inside); every bond with d < r_c is then the
@@ -459,8 +485,8 @@ def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_
             r, j = nearest_point(body[m, 0], body[m, 1], body[m, 2], np.inf, pverts, origin, h, shape, start,
                                  items)
         nearest[m], bond[m] = j, r
-        inside[m] = (pnormals[j, 0] * (body[m, 0] - pverts[j, 0]) + pnormals[j, 1] * (body[m, 1] - pverts[j, 1])
-                     + pnormals[j, 2] * (body[m, 2] - pverts[j, 2])) < 0.0
+        inside[m] = _bond_inside(body[m, 0], body[m, 1], body[m, 2], j, pverts, pnormals, one_ring, ptri, pfeat,
+                                 pvf_ptr, pvf_idx)
         if inside[m]:
             reach = max(reach, r)
     if reach > r_c:  # a vertex deeper inside than r_c: widen the candidates to its bond length
@@ -474,9 +500,8 @@ def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_
             r, j = nearest_point(body[m, 0], body[m, 1], body[m, 2], np.inf, pverts, origin, h, shape, start,
                                  items)
             nearest[m], bond[m] = j, r
-            inside[m] = (pnormals[j, 0] * (body[m, 0] - pverts[j, 0])
-                         + pnormals[j, 1] * (body[m, 1] - pverts[j, 1])
-                         + pnormals[j, 2] * (body[m, 2] - pverts[j, 2])) < 0.0
+            inside[m] = _bond_inside(body[m, 0], body[m, 1], body[m, 2], j, pverts, pnormals, one_ring, ptri,
+                                     pfeat, pvf_ptr, pvf_idx)
     # reverse nearest (particle vertex -> candidate), among the candidates with bond <= reach,
     # kept in increasing vesicle index so that ties go to the smaller index as in argmin
     members = np.empty(n_near, dtype=np.int64)
@@ -501,7 +526,7 @@ def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_
         if reverse[j] == -2:
             reverse[j] = members[nearest_point(pverts[j, 0], pverts[j, 1], pverts[j, 2], np.inf, pts, origin, h,
                                                shape, s_start, s_items)[1]]
-        if reverse[j] == m:  # a bond: d = sign((x - X_j) . n_j) |x - X_j|
+        if reverse[j] == m:  # a bond: d = -|x - X_j| inside, +|x - X_j| outside
             d_near[m] = -bond[m] if inside[m] else bond[m]
             q_body[m, 0], q_body[m, 1], q_body[m, 2] = pverts[j, 0], pverts[j, 1], pverts[j, 2]
             n_body[m, 0], n_body[m, 1], n_body[m, 2] = pnormals[j, 0], pnormals[j, 1], pnormals[j, 2]
@@ -600,13 +625,21 @@ class AdhesionModel:
         _assemble_midpoints), "vertices" (the paper's sum_i W(d_i) A_i) or "auto" (default:
         edge_midpoints with area="reference", vertices otherwise). With edge_midpoints,
         energy_forces needs the vesicle's ``edges``.
+    bond_sign : vertex_to_vertex only: how a bonded vertex is judged inside the particle.
+        "one_ring" (default): by the closest point on the faces around its particle vertex X_j
+        and that feature's pseudonormal; "vertex_normal": by n_j . (x - X_j) < 0, the
+        literal reading, which misjudges points lying on the faces next to X_j
+        (docs/adhesion.md, "vertex_to_vertex").
     """
 
     def __init__(self, scheme, *, U, rho, cutoff, body_vertices=None, faces=None, radius=None,
                  r_switch=None, umbrella_k=0.0, umbrella_chi0=0.5, cell_size=None, area="voronoi",
-                 reference_areas=None, quadrature="auto", surface=None):
+                 reference_areas=None, quadrature="auto", surface=None, bond_sign="one_ring"):
         if scheme not in SCHEMES:
             raise ConfigError("adhesion.scheme", f"must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+        if bond_sign not in BOND_SIGNS:
+            raise ConfigError("adhesion.bond_sign", f"must be one of {', '.join(BOND_SIGNS)}, got {bond_sign!r}")
+        self.bond_sign = bond_sign
         if area not in VERTEX_AREAS:
             raise ConfigError("adhesion.vertex_area", f"must be one of {', '.join(VERTEX_AREAS)}, got {area!r}")
         self.scheme = scheme
@@ -666,6 +699,11 @@ class AdhesionModel:
             self.sphere_centre, self.sphere_radius = bounding_sphere(pverts)
             self.body_vertices = pverts
             self.vertex_normals = vertex_pseudonormals(pverts, pfaces)
+            order = np.argsort(pfaces.ravel(), kind="stable")  # the faces around each particle vertex (CSR)
+            pvf_ptr = np.zeros(len(pverts) + 1, dtype=np.int64)
+            np.cumsum(np.bincount(pfaces.ravel(), minlength=len(pverts)), out=pvf_ptr[1:])
+            self._one_ring = (np.ascontiguousarray(pverts[pfaces]), feature_pseudonormals(pverts, pfaces),
+                              pvf_ptr, np.ascontiguousarray(order // 3, dtype=np.int64))
             origin, h, shape = grid_geometry(pverts.min(axis=0), pverts.max(axis=0), self.cutoff)
             self.vertex_grid = bin_boxes(pverts, pverts, origin, h, shape)
 
@@ -749,8 +787,8 @@ class AdhesionModel:
         elif self.scheme == "vertex_to_vertex":
             g = self.vertex_grid
             out = _vertex_to_vertex(*mesh, c, quat_to_matrix(q), self.sphere_centre, self.sphere_radius,
-                                    self.body_vertices, self.vertex_normals, g.origin, g.cell_size, g.shape, g.start,
-                                    g.items, *args)
+                                    self.body_vertices, self.vertex_normals, self.bond_sign == "one_ring",
+                                    *self._one_ring, g.origin, g.cell_size, g.shape, g.start, g.items, *args)
         else:
             out = _analytic_sphere(*mesh, c, self.radius, *args)
         energy, energy_umb, n_contact, force_p, torque = out
