@@ -53,7 +53,10 @@ BASE = {
     "vesicle": {"vertices": 162},
     "particle": {"shape": "sphere", "vertices": 162, "gap": 0.005, "mass_ratio": 0.02},
     "adhesion": {"scheme": "vertex_to_surface", "u_mod": 6.0, "rho": 0.05},
-    "membrane": {"flip_every": 0},  # edge flips are discrete events: no energy to conserve through them
+    # edge flips are discrete events: no energy to conserve through them. The upkeep moduli are
+    # those these tests were written at (the run defaults before session 5: k_loc 50, k_tether
+    # 1), so that a change of the production defaults does not change what they test
+    "membrane": {"flip_every": 0, "k_local_area": 50.0, "k_tether": 1.0},
 }
 
 UNDAMPED = {"vesicle": {"gamma": 0.0}, "particle": {"gamma": 0.0, "gamma_rot": 0.0}}

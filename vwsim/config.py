@@ -99,8 +99,8 @@ class MembraneConfig:
     """``[membrane]``: mesh upkeep and local incompressibility (beyond the paper; see docs/mesh_upkeep.md)."""
 
     flip_every: int = 20
-    k_local_area: float = 50.0
-    k_tether: float = 1.0
+    k_local_area: float = 100.0
+    k_tether: float = 10.0
     tether_min: float = 0.6
     tether_max: float = 1.4
 

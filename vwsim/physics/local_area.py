@@ -7,7 +7,8 @@ Energy (units: energy; k_loc in energy / length^2, i.e. a tension)::
 over the vertices i, with A_i the vertex area and A_i0 its reference. For small strain
 eps_i = A_i / A_i0 - 1 this is k_loc * sum_i A_i0 eps_i^2, an area-stretch modulus
 K_A = 2 k_loc, so a patch pulled by a tension sigma (adhesion at contact: sigma = U)
-stretches by eps = sigma / (2 k_loc): 2 % at U = 2 with the default k_loc = 50.
+stretches by eps = sigma / (2 k_loc): 1 % at U = 2 with the run's default k_loc = 100
+(membrane.k_local_area; 50 until session 5, docs/mesh_upkeep.md).
 
 Vertex area
 -----------
