@@ -320,7 +320,8 @@ def plot(rows: list[dict], path: Path, title: str) -> None:
         for side, fill in (("outside", True), ("inside", False)):
             for scheme in SCHEMES:
                 sel = sorted((r for r in rows if r["side"] == side and r["scheme"] == scheme
-                              and not math.isnan(r["chi"])), key=lambda r: r["chi"])
+                              and not math.isnan(r["chi"]) and not r["status"].startswith("unstable")),
+                             key=lambda r: r["chi"])
                 if not sel:
                     continue
                 st = dict(style[scheme])
