@@ -331,6 +331,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer mode counts")
     ap.add_argument("--plot", default="", help="write the reference profiles to this PNG")
+    ap.add_argument("--prolate-v", type=float, default=0.7003,
+                    help="also at this v (the relaxed 2,562-vertex prolate of docs/validation.md)")
+    ap.add_argument("--oblate-v", type=float, default=0.6505,
+                    help="also at this v (the relaxed 2,562-vertex discocyte)")
     args = ap.parse_args(argv)
     ns = (4, 8, 16) if args.quick else (4, 6, 8, 12, 16, 24, 32)
 
@@ -345,8 +349,8 @@ def main(argv=None) -> int:
         print(f"spheroid c/a = {r}: series E/8pi kappa = {e:.8f}, quad {spheroid_energy(1.0, r):.8f};"
               f" v series {vv:.8f}, exact {spheroid_reduced_volume(1.0, r):.8f}")
 
-    cases = [("prolate", 0.70, False), ("prolate", 0.7006, False),
-             ("oblate", 0.65, True), ("oblate", 0.6507, True)]
+    cases = [("prolate", 0.70, False), ("prolate", args.prolate_v, False),
+             ("oblate", 0.65, True), ("oblate", args.oblate_v, True)]
     final = {}
     for start, v, mirror in cases:
         r_sph = spheroid_ratio_for(v, prolate=(start == "prolate"))
