@@ -477,31 +477,36 @@ def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_
     body = _to_body(x, near, n_near, c, R)
     nearest = np.empty(n_near, dtype=np.int64)   # nearest particle vertex
     bond = np.empty(n_near)                      # its distance
-    inside = np.zeros(n_near, dtype=np.bool_)
+    # the side of a candidate is needed for the reach only if its bond is longer than r_c, and
+    # for the sign of the bonds formed: it is judged then (1 inside, 0 outside, -1 not yet)
+    inside = np.full(n_near, -1, dtype=np.int8)
     reach = r_c
     for m in range(n_near):
         r, j = nearest_point(body[m, 0], body[m, 1], body[m, 2], r_c, pverts, origin, h, shape, start, items)
         if j < 0:  # nothing within r_c: only a vertex inside can still matter
+            if ((body[m, 0] - sphere_centre[0]) ** 2 + (body[m, 1] - sphere_centre[1]) ** 2
+                    + (body[m, 2] - sphere_centre[2]) ** 2) > sphere_radius * sphere_radius:
+                inside[m] = 0  # outside the bounding sphere, so outside the particle: no bond within reach
+                nearest[m], bond[m] = -1, np.inf
+                continue
             r, j = nearest_point(body[m, 0], body[m, 1], body[m, 2], np.inf, pverts, origin, h, shape, start,
                                  items)
+            inside[m] = _bond_inside(body[m, 0], body[m, 1], body[m, 2], j, pverts, pnormals, one_ring, ptri,
+                                     pfeat, pvf_ptr, pvf_idx)
+            if inside[m] == 1:
+                reach = max(reach, r)
         nearest[m], bond[m] = j, r
-        inside[m] = _bond_inside(body[m, 0], body[m, 1], body[m, 2], j, pverts, pnormals, one_ring, ptri, pfeat,
-                                 pvf_ptr, pvf_idx)
-        if inside[m]:
-            reach = max(reach, r)
     if reach > r_c:  # a vertex deeper inside than r_c: widen the candidates to its bond length
         near = np.empty(nv, dtype=np.int64)
         n_near = _cull(x, lab_centre, sphere_radius + reach, dist, closest, near)
         body = _to_body(x, near, n_near, c, R)
         nearest = np.empty(n_near, dtype=np.int64)
         bond = np.empty(n_near)
-        inside = np.zeros(n_near, dtype=np.bool_)
+        inside = np.full(n_near, -1, dtype=np.int8)
         for m in range(n_near):
             r, j = nearest_point(body[m, 0], body[m, 1], body[m, 2], np.inf, pverts, origin, h, shape, start,
                                  items)
             nearest[m], bond[m] = j, r
-            inside[m] = _bond_inside(body[m, 0], body[m, 1], body[m, 2], j, pverts, pnormals, one_ring, ptri,
-                                     pfeat, pvf_ptr, pvf_idx)
     # reverse nearest (particle vertex -> candidate), among the candidates with bond <= reach,
     # kept in increasing vesicle index so that ties go to the smaller index as in argmin
     members = np.empty(n_near, dtype=np.int64)
@@ -527,7 +532,10 @@ def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_
             reverse[j] = members[nearest_point(pverts[j, 0], pverts[j, 1], pverts[j, 2], np.inf, pts, origin, h,
                                                shape, s_start, s_items)[1]]
         if reverse[j] == m:  # a bond: d = -|x - X_j| inside, +|x - X_j| outside
-            d_near[m] = -bond[m] if inside[m] else bond[m]
+            if inside[m] < 0:
+                inside[m] = _bond_inside(body[m, 0], body[m, 1], body[m, 2], j, pverts, pnormals, one_ring, ptri,
+                                         pfeat, pvf_ptr, pvf_idx)
+            d_near[m] = -bond[m] if inside[m] == 1 else bond[m]
             q_body[m, 0], q_body[m, 1], q_body[m, 2] = pverts[j, 0], pverts[j, 1], pverts[j, 2]
             n_body[m, 0], n_body[m, 1], n_body[m, 2] = pnormals[j, 0], pnormals[j, 1], pnormals[j, 2]
     return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body, n_body, c, R, U, rho,
