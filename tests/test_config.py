@@ -92,6 +92,7 @@ BAD = [
     ("[adhesion]\ncutoff = \"large\"\n", "adhesion.cutoff", "expected one of auto"),
     ("[adhesion]\nbond_sign = \"normal\"\n", "adhesion.bond_sign", "expected one of one_ring"),
     ("[umbrella]\nk = -1\n", "umbrella.k", ">= 0"),
+    ("[run]\nstop_at_chi = -0.5\n", "run.stop_at_chi", ">= 0"),
     ("[thermal]\nkT = -0.1\n", "thermal.kT", ">= 0"),
     ("[vesicle]\nrelax = 1\n", "vesicle.relax", "true or false"),
     ("[run]\nname = \"a/b\"\n", "run.name", "plain name"),

@@ -305,3 +305,42 @@ def test_one_thread_and_two_give_the_same_run(tmp_path):
         assert res.summary["threads"] == min(n, numba.config.NUMBA_NUM_THREADS)
         out[n] = (tmp_path / f"t{n}" / "observables.csv").read_text()
     assert out[1] == out[2]
+
+
+def _with_stop(path, stop_at_chi):
+    """The case file at ``path`` with run.stop_at_chi set (in place)."""
+    text = path.read_text().replace("[run]\n", f"[run]\nstop_at_chi = {stop_at_chi}\n", 1)
+    path.write_text(text)
+    return path
+
+
+def test_stop_at_chi_ends_the_run_at_the_first_log_row_past_it_and_resume_respects_it(tmp_path):
+    full = run_case(write_case(tmp_path, steps=600, name="full.toml"), tmp_path / "full")
+    chi = read_observables(tmp_path / "full" / "observables.csv")["wrapping_fraction"]
+    assert full.status == "completed" and chi[-1] > 0.05
+    target = 0.5 * (chi[0] + chi[-1])
+    first = int(np.argmax(chi >= target))  # the first log row at or past the target
+    assert 0 < first < len(chi) - 1
+    stopped = run_case(_with_stop(write_case(tmp_path, steps=600, name="stop.toml"), target), tmp_path / "stop")
+    assert stopped.status == "completed" and stopped.steps == 20 * first
+    assert "stopped" in stopped.summary and f"{target:g}" in stopped.summary["stopped"]
+    assert stopped.summary["final"]["wrapping_fraction"] >= target
+    lines = (tmp_path / "stop" / "observables.csv").read_text().splitlines()
+    assert lines == (tmp_path / "full" / "observables.csv").read_text().splitlines()[:first + 2]
+    with h5py.File(tmp_path / "stop" / "checkpoint.h5") as f:
+        assert int(f.attrs["step"]) == stopped.steps
+    # a resume of the same case has nothing to do; with the stop removed it runs on, and ends
+    # where the uninterrupted run did
+    again = run_case(tmp_path / "stop.toml", tmp_path / "stop", resume=True)
+    assert again.steps == stopped.steps
+    assert (tmp_path / "stop" / "observables.csv").read_text().splitlines() == lines
+    on = run_case(_with_stop(write_case(tmp_path, steps=600, name="on.toml"), 0.0), tmp_path / "stop", resume=True)
+    assert on.steps == 600 and on.summary["final"] == full.summary["final"]
+
+
+def test_a_sweep_skips_a_job_that_stopped_at_chi(tmp_path):
+    from vwsim.sweep import job_state
+
+    job = tmp_path / "job"
+    run_case(_with_stop(write_case(tmp_path, steps=600), 0.01), job)
+    assert job_state(job, 600)[2] == "skip"

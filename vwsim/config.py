@@ -62,6 +62,7 @@ class RunConfig:
     log_every: int = 100
     frame_every: int = 1000
     checkpoint_every: int = 10000
+    stop_at_chi: float = 0.0  # end the run once a logged chi reaches this (0: never); no fission after it
 
     @property
     def t_end(self) -> float:
@@ -343,6 +344,7 @@ def _parse_run(sec: dict, default_name: str) -> RunConfig:
         log_every=_integer("run.log_every", sec.get("log_every", 100), ge=1),
         frame_every=_integer("run.frame_every", sec.get("frame_every", 1000), ge=0),
         checkpoint_every=_integer("run.checkpoint_every", sec.get("checkpoint_every", 10000), ge=0),
+        stop_at_chi=_number("run.stop_at_chi", sec.get("stop_at_chi", 0.0), ge=0),
     )
 
 

@@ -129,6 +129,14 @@ def run_case(source: str | Path | Mapping | Case, outdir: str | Path | None = No
 RUN_LOCK = ".run.lock"
 
 
+def _stopped_early(summary: dict, stop_at_chi: float) -> bool:
+    """Did this completed run end at a run.stop_at_chi that the case still asks for? (A case
+    with the stop raised or removed goes on from the checkpoint.)"""
+    final = summary.get("final") or {}
+    return (bool(summary.get("stopped")) and stop_at_chi > 0.0
+            and float(final.get("wrapping_fraction", -math.inf)) >= stop_at_chi)
+
+
 @contextlib.contextmanager
 def run_lock(outdir: Path):
     """Hold an exclusive lock on ``outdir/.run.lock`` (with this process's pid in it) while a
@@ -186,9 +194,10 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
         arrays, attrs = read_checkpoint(ckpt_path)
         sim = Simulation.from_checkpoint(case, arrays, attrs)
         log(f"resuming {outdir} from step {sim.step_count}")
-        if sim.step_count >= cfg.steps and summary_path.exists():
+        if summary_path.exists():
             summary = json.loads(summary_path.read_text())
-            if summary.get("status") == "completed":
+            if summary.get("status") == "completed" and (
+                    sim.step_count >= cfg.steps or _stopped_early(summary, cfg.stop_at_chi)):
                 return RunResult(outdir, "completed", sim.step_count, summary)
     if sim is None:
         from vwsim.geometry.build import build_case_meshes
@@ -228,6 +237,7 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
 
     t0 = time.perf_counter()
     status = "completed"
+    stopped = None  # why the run ended before run.steps (run.stop_at_chi)
     with _StopRequest() as stop:
         try:
             while sim.step_count < cfg.steps:
@@ -251,6 +261,10 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
                     if progress:
                         wall = time.perf_counter() - t0
                         progress(s, cfg.steps, row["wrapping_fraction"], (s - start_step) / max(wall, 1e-9))
+                    if 0.0 < cfg.stop_at_chi <= row["wrapping_fraction"]:
+                        stopped = (f"the wrapping fraction reached {row['wrapping_fraction']:.4f} "
+                                   f">= run.stop_at_chi = {cfg.stop_at_chi:g} at step {s}")
+                        break
                 if cfg.frame_every and s % cfg.frame_every == 0:
                     frames.write(s, sim.time, *sim.frame_data())
                 if cfg.checkpoint_every and s % cfg.checkpoint_every == 0:
@@ -270,8 +284,10 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
     if status == "completed" and obs.last_row is not None and int(obs.last_row["step"]) != sim.step_count:
         obs.write(sim.observables())
     save_checkpoint()
-    result = summary(status, time.perf_counter() - t0)
+    result = summary(status, time.perf_counter() - t0, {"stopped": stopped} if stopped else None)
     obs.close()
+    if stopped:
+        log(f"stopped early: {stopped}")
     if status == "interrupted":
         log(f"interrupted at step {sim.step_count}: checkpoint written; rerun with --resume to continue")
     return RunResult(outdir, status, sim.step_count, result)

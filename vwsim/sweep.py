@@ -395,7 +395,8 @@ def job_state(job_dir: Path, target_steps: int) -> tuple[str, int | None, str]:
         return ("incomplete", None, "resume") if has_checkpoint else ("pending", None, "new")
     status, steps = str(summary.get("status")), summary.get("steps")
     steps = steps if isinstance(steps, int) else None
-    if status == "unstable" or (status == "completed" and steps is not None and steps >= target_steps):
+    if status == "unstable" or (status == "completed" and (
+            (steps is not None and steps >= target_steps) or bool(summary.get("stopped")))):
         return status, steps, "skip"
     return status, steps, "resume" if has_checkpoint else "new"
 
