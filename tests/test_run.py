@@ -93,9 +93,9 @@ def test_resume_is_bit_identical(tmp_path, kT):
     part = run_case(write_case(tmp_path, kT=kT, name="a.toml"), tmp_path / "part", steps=200)
     assert part.steps == 200
     resumed = run_case(write_case(tmp_path, kT=kT, name="a.toml"), tmp_path / "part", resume=True, steps=300)
-    a = (tmp_path / "full" / "observables.csv").read_text()
-    b = (tmp_path / "part" / "observables.csv").read_text()
-    assert a == b
+    a = (tmp_path / "full" / "observables.csv").read_bytes()
+    b = (tmp_path / "part" / "observables.csv").read_bytes()
+    assert a == b  # bytes: the rows kept on resume end as the new ones do ("\n", not csv's "\r\n")
     with h5py.File(tmp_path / "full" / "checkpoint.h5") as f, h5py.File(tmp_path / "part" / "checkpoint.h5") as g:
         for key in ("x", "v", "faces", "c", "q", "Lb"):
             assert np.array_equal(f[key][()], g[key][()]), key

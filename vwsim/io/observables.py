@@ -30,7 +30,7 @@ class ObservablesWriter:
             keep = [list(COLUMNS)] + _in_columns(rows[0], [r for r in rows[1:] if r and int(r[0]) <= resume_from_step])
             tmp = self.path.with_suffix(".csv.tmp")
             with open(tmp, "w", newline="") as fh:
-                csv.writer(fh).writerows(keep)
+                csv.writer(fh, lineterminator="\n").writerows(keep)  # as write() ends its rows
             os.replace(tmp, self.path)
             self._fh = open(self.path, "a", newline="")
         else:
