@@ -58,6 +58,7 @@ from vwsim.geometry.closest_point import (_count_box_cells, _fill_box_cells, _tr
                                           build_mesh_query, closed_mesh_areas, cutoff_signed_distances,
                                           feature_pseudonormals, grid_geometry, nearest_point, vertex_pseudonormals)
 from vwsim.geometry.rotation import quat_to_matrix
+from vwsim.geometry.topology import build_topology
 from vwsim.physics.local_area import AREAS, _add_weighted_area_forces, _vertex_areas
 
 SCHEMES = ("vertex_to_surface", "vertex_to_vertex", "analytic_sphere")
@@ -707,11 +708,9 @@ class AdhesionModel:
             self.sphere_centre, self.sphere_radius = bounding_sphere(pverts)
             self.body_vertices = pverts
             self.vertex_normals = vertex_pseudonormals(pverts, pfaces)
-            order = np.argsort(pfaces.ravel(), kind="stable")  # the faces around each particle vertex (CSR)
-            pvf_ptr = np.zeros(len(pverts) + 1, dtype=np.int64)
-            np.cumsum(np.bincount(pfaces.ravel(), minlength=len(pverts)), out=pvf_ptr[1:])
+            topo = build_topology(pfaces, len(pverts), source="particle mesh")  # faces around each vertex
             self._one_ring = (np.ascontiguousarray(pverts[pfaces]), feature_pseudonormals(pverts, pfaces),
-                              pvf_ptr, np.ascontiguousarray(order // 3, dtype=np.int64))
+                              topo.vf_ptr, topo.vf_idx)
             origin, h, shape = grid_geometry(pverts.min(axis=0), pverts.max(axis=0), self.cutoff)
             self.vertex_grid = bin_boxes(pverts, pverts, origin, h, shape)
 
