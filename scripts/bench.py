@@ -234,11 +234,11 @@ def time_group(items: dict, *, blocks: int = 7, block_s: float = 0.12) -> tuple[
 
 def integration_fns(sim) -> dict:
     """One inner step's integrator kernels as Simulation.advance calls them, on copies of the
-    state: 'integration' all of them, 'kick_open' (the closing B of a step fused with the next
-    step's B A O A, two cores) and 'max_speed2' (the runaway guard, two cores) alone."""
+    state: 'integration' all of them, and 'kick_open' (the closing B of a step fused with the
+    next step's B A O A, with the runaway guard's max |v|^2, two cores) alone."""
     import numpy as np
 
-    from vwsim.dynamics.integrators import kick_open, max_speed2, particle_close, particle_open
+    from vwsim.dynamics.integrators import kick_open, particle_close, particle_open
     from vwsim.dynamics.simulation import _NO_NOISE
 
     x, v, F = sim.x.copy(), sim.v.copy(), sim.forces.copy()
@@ -249,18 +249,16 @@ def integration_fns(sim) -> dict:
     tr, ro = par.translates, par.rotates
     # kT = 0 in the bench case: the noise arguments are not read (as in advance)
     noise, noise_p, noise_r = v, _NO_NOISE, _NO_NOISE[0]
-    work2 = np.empty(2)  # max_speed2's scratch, as advance() keeps one
+    work2 = np.empty(2)  # kick_open's scratch for max |v|^2, as advance() keeps one
 
     def step():
         particle_open(c, vc, fp, inv_mp, q, L, tp, inertia, h, sim.decay_p, sim.sigma_p, noise_p, sim.decay_r,
                       sim.sigma_r, noise_r, tr, ro)
         math.isfinite(sim.e_potential)
-        max_speed2(v, work2)
         particle_close(vc, fp, inv_mp, q, L, tp, h, tr, ro)
-        kick_open(x, v, F, inv_m, h, sim.decay_v, sim.sigma_v, noise)
+        kick_open(x, v, F, inv_m, h, sim.decay_v, sim.sigma_v, noise, work2)
     return {"integration": step,
-            "kick_open": lambda: kick_open(x, v, F, inv_m, h, sim.decay_v, sim.sigma_v, noise),
-            "max_speed2": lambda: max_speed2(v, work2)}
+            "kick_open": lambda: kick_open(x, v, F, inv_m, h, sim.decay_v, sim.sigma_v, noise, work2)}
 
 
 def surface_query_fn(sim):
@@ -515,7 +513,7 @@ def finish_parts(sim, stats, rounds, log) -> dict:
     cfg = sim.case.run
     flip_every = sim.case.membrane.flip_every
     p = {k: v for k, v in stats.items() if k.startswith(("membrane@", "add_forces@", "compute_forces@", "mk_"))}
-    for k in ("integration", "kick_open", "max_speed2", "flips"):
+    for k in ("integration", "kick_open", "flips"):
         p[k] = stats[k]
     passes = sum(p[k].med for k in ("mk_face", "mk_edge", "mk_vertex", "mk_force"))
     p["mk_passes"] = passes
@@ -710,7 +708,7 @@ def run_child(args: list[str], env_extra: dict | None = None) -> tuple[dict, flo
 # ----------------------------------------------------------------------------- profile, threads, machine
 
 
-PROFILED_KERNELS = ("_membrane_kernel", "_vertex_to_surface", "kick_open", "particle_open", "max_speed2",
+PROFILED_KERNELS = ("_membrane_kernel", "_vertex_to_surface", "kick_open", "particle_open",
                     "particle_close", "_flip_sweeps")
 """The step's kernels whose dispatcher entries profile_advance reads (their own time is the kernel's)."""
 
@@ -758,7 +756,7 @@ def thread_info() -> dict:
                "cutoff_signed_distances": closest_point.cutoff_signed_distances,
                "_vertex_to_surface": adhesion._vertex_to_surface, "_vertex_to_vertex": adhesion._vertex_to_vertex,
                "vertex_open": ig.vertex_open, "kick_open": ig.kick_open, "closing_kick": ig.closing_kick,
-               "max_speed2": ig.max_speed2, "particle_open": ig.particle_open,
+               "particle_open": ig.particle_open,
                "particle_close": ig.particle_close, "_flip_sweeps": flips._flip_sweeps,
                "_mesh_quality": quality._mesh_quality}
     parallel = [n for n, k in kernels.items() if k.targetoptions.get("parallel")]
@@ -1098,10 +1096,10 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
     prow("adhesion vertex_to_vertex (pass; instead of v2s; serial)", getter=lambda n: S[n]["by_np"][702]["adh_v2v"])
     prow(f"all forces (`Simulation.compute_forces`), {t1} thread", f"compute_forces@{t1}")
     prow(f"(the same, {t2} threads)", f"compute_forces@{t2}")
-    prow("integration (`particle_open`, energy check, `max_speed2`, `particle_close`, `kick_open`)",
+    prow("integration (`particle_open`, energy check, `particle_close`, `kick_open`)",
          "integration", digits=4)
-    prow("... `kick_open` (closing B + the next B A O A of the vertices, 2 threads)", "kick_open", digits=4)
-    prow("... `max_speed2` (the runaway guard, 2 threads)", "max_speed2", digits=4)
+    prow("... `kick_open` (closing B + the next B A O A of the vertices, with the guard's max |v|^2, 2 threads)",
+         "kick_open", digits=4)
     prow(f"edge flips, amortised (one sweep / {every})", "flips", digits=4)
     prow("(one flip sweep)", "flip_call")
     for nt in THREADS:

@@ -154,3 +154,32 @@ def test_quaternion_helpers():
     assert np.allclose(quat_to_matrix(quat_mul(p, r)), quat_to_matrix(p) @ quat_to_matrix(r))
     angle, az, pol = euler_vector_angles(quat_from_axis_angle([0, 1, 1], 0.5))
     assert angle == pytest.approx(0.5) and az == pytest.approx(math.pi / 2) and pol == pytest.approx(math.pi / 4)
+
+
+@pytest.mark.parametrize("kicks", [1, 2])
+def test_opening_passes_return_the_runaway_guards_max_speed(kicks):
+    """vertex_open / kick_open return max |v|^2 of the velocities they wrote, the same bits as
+    max_speed2 on them, inf when a velocity is NaN; x and v are those of the unfused kernels."""
+    from vwsim.dynamics.integrators import kick_open, max_speed2, vertex_open
+
+    rng = np.random.default_rng(3)
+    x0, v0, F = rng.normal(size=(101, 3)), rng.normal(size=(101, 3)), rng.normal(size=(101, 3))
+    half = np.empty(2)
+    for bad in (False, True):
+        x, v = x0.copy(), v0.copy()
+        if bad:
+            v[77, 1] = np.nan
+        xr, vr = x.copy(), v.copy()
+        opener = vertex_open if kicks == 1 else kick_open
+        got = opener(x, v, F, 0.5, 0.01, 0.9, 0.0, v, half)
+        if bad:
+            assert got == np.inf
+        else:
+            assert got == max_speed2(v, np.empty(2)) == np.max(np.sum(v * v, axis=1))
+        for _ in range(kicks):
+            kick(vr, F, 0.5, 0.01)
+        drift(xr, vr, 0.01)
+        vr *= 0.9
+        drift(xr, vr, 0.01)
+        np.testing.assert_array_equal(x, xr)
+        np.testing.assert_array_equal(v, vr)

@@ -136,9 +136,12 @@ def torque_kick(q, L, torque_lab, half_dt):
 
 @jit
 def _open_range(positions, velocities, forces, lo, hi, c, half_dt, decay, noise_sigma, noise, kicks):
-    """Vertices lo..hi: ``kicks`` times v += c F, then x += (h/2) v, the O step, x += (h/2) v."""
+    """Vertices lo..hi: ``kicks`` times v += c F, then x += (h/2) v, the O step, x += (h/2) v;
+    returns the largest |v|^2 of the new velocities (inf if one is NaN), as ``max_speed2``."""
     thermal = noise_sigma != 0.0
+    m = 0.0
     for i in range(lo, hi):
+        s = 0.0
         for k in range(3):
             vi = velocities[i, k]
             for _ in range(kicks):
@@ -150,29 +153,39 @@ def _open_range(positions, velocities, forces, lo, hi, c, half_dt, decay, noise_
                 vi *= decay
             positions[i, k] = xi + half_dt * vi
             velocities[i, k] = vi
+            s += vi * vi
+        if not s <= m:  # also catches NaN
+            m = s if s == s else np.inf
+    return m
 
 
 @jit_parallel
-def vertex_open(positions, velocities, forces, inv_mass, half_dt, decay, noise_sigma, noise):
+def vertex_open(positions, velocities, forces, inv_mass, half_dt, decay, noise_sigma, noise, half):
     """B A O A for every vertex: ``kick``, ``drift``, ``friction_noise``, ``drift`` fused into
     one pass, element by element with the same operations in the same order (so the same
     bits). Two fixed halves of the vertices on two cores: the halves the membrane kernel's
     vertex passes use, so each core updates the positions it reads next (a serial update
-    moved every line of x, v and F between the cores each step: +0.1 ms at 10,242)."""
+    moved every line of x, v and F between the cores each step: +0.1 ms at 10,242).
+
+    Returns ``max_speed2`` of the new velocities (the runaway guard's input, found on the
+    way instead of in a pass of its own); ``half`` a (2,) float64 scratch for the halves."""
     n = positions.shape[0]
     for t in prange(2):
-        _open_range(positions, velocities, forces, 0 if t == 0 else n // 2, n // 2 if t == 0 else n,
-                    half_dt * inv_mass, half_dt, decay, noise_sigma, noise, 1)
+        half[t] = _open_range(positions, velocities, forces, 0 if t == 0 else n // 2, n // 2 if t == 0 else n,
+                              half_dt * inv_mass, half_dt, decay, noise_sigma, noise, 1)
+    return max(half[0], half[1])
 
 
 @jit_parallel
-def kick_open(positions, velocities, forces, inv_mass, half_dt, decay, noise_sigma, noise):
+def kick_open(positions, velocities, forces, inv_mass, half_dt, decay, noise_sigma, noise, half):
     """The closing B of one step and the B A O A of the next in one pass (both kicks use the
-    same forces): the same bits as ``kick`` then ``vertex_open``."""
+    same forces): the same bits as ``kick`` then ``vertex_open``; returns ``max_speed2`` of the
+    new velocities (``half`` as in ``vertex_open``)."""
     n = positions.shape[0]
     for t in prange(2):
-        _open_range(positions, velocities, forces, 0 if t == 0 else n // 2, n // 2 if t == 0 else n,
-                    half_dt * inv_mass, half_dt, decay, noise_sigma, noise, 2)
+        half[t] = _open_range(positions, velocities, forces, 0 if t == 0 else n // 2, n // 2 if t == 0 else n,
+                              half_dt * inv_mass, half_dt, decay, noise_sigma, noise, 2)
+    return max(half[0], half[1])
 
 
 @jit_parallel

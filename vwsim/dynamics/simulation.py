@@ -34,7 +34,7 @@ import numpy as np
 from vwsim._numba import jit
 from vwsim.config import Case
 from vwsim.dynamics.integrators import (body_angular_momentum, closing_kick, kick_open, lab_angular_velocity,
-                                        max_speed2, particle_close, particle_open, rotational_kinetic_energy,
+                                        particle_close, particle_open, rotational_kinetic_energy,
                                         vertex_open)
 from vwsim.errors import CheckpointError, UnstableSimulationError
 from vwsim.geometry.build import cached_mesh_query
@@ -261,7 +261,7 @@ class Simulation:
         x, v = self.x, self.v
         thermal = self.kT > 0
         rng = self.rng
-        speed_work = np.empty(2)  # max_speed2's scratch, once per advance() call
+        speed_work = np.empty(2)  # the opening passes' scratch for max |v|^2, once per advance() call
 
         def draw():  # in this order: vertices, particle translation, rotation
             if not thermal:
@@ -272,7 +272,8 @@ class Simulation:
         if n_steps <= 0:
             return
         noise, noise_p, noise_r = draw()
-        vertex_open(x, v, self.forces, inv_m, h, self.decay_v, self.sigma_v, noise)
+        # the runaway guard's max |v|^2 comes from the pass that wrote v (no pass of its own)
+        v_max2 = vertex_open(x, v, self.forces, inv_m, h, self.decay_v, self.sigma_v, noise, speed_work)
         for k in range(n_steps):
             particle_open(self.c, self.vc, self.force_p, inv_mp, self.q, self.Lb, self.torque_p, self.inertia, h,
                           self.decay_p, self.sigma_p, noise_p, self.decay_r, self.sigma_r, noise_r, translates,
@@ -283,14 +284,14 @@ class Simulation:
             self.compute_forces()
             if not math.isfinite(self.e_potential):
                 raise UnstableSimulationError(self.step_count, "the energy became non-finite")
-            if max_speed2(v, speed_work) > max_v2:
+            if v_max2 > max_v2:
                 raise UnstableSimulationError(
                     self.step_count, f"runaway displacement: a vertex moved more than {MAX_STEP_FRACTION:g} "
                                      "mean edge lengths in one step")
             particle_close(self.vc, self.force_p, inv_mp, self.q, self.Lb, self.torque_p, h, translates, rotates)
             if k + 1 < n_steps:  # this step's closing B and the next one's B A O A in one pass
                 noise, noise_p, noise_r = draw()
-                kick_open(x, v, self.forces, inv_m, h, self.decay_v, self.sigma_v, noise)
+                v_max2 = kick_open(x, v, self.forces, inv_m, h, self.decay_v, self.sigma_v, noise, speed_work)
             else:
                 closing_kick(v, self.forces, inv_m, h)
 
