@@ -116,8 +116,10 @@ def mesh_path(side: str, chi0: float, folder: Path = MESHES) -> Path:
     return folder / f"{side}_chi{chi0:.2f}.ply"
 
 
-def make_meshes(chi0s, folder: Path = MESHES, overwrite: bool = False) -> None:
-    """Write the starting meshes of the windows (2,562-vertex sphere of area 4 pi, prewrapped)."""
+def make_meshes(chi0s, folder: Path = MESHES, overwrite: bool = False, engulf_dir: Path | None = None) -> None:
+    """Write the starting meshes of the windows (2,562-vertex sphere of area 4 pi): prewrapped
+    by construction, or for the windows in NECK_WINDOWS a frame of an engulfment
+    (:func:`engulfment_mesh`; ``engulf_dir`` holds those runs, made if missing)."""
     import meshio
 
     from vwsim.geometry.vesicle import build_vesicle
@@ -129,10 +131,79 @@ def make_meshes(chi0s, folder: Path = MESHES, overwrite: bool = False) -> None:
             path = mesh_path(side, chi0, folder)
             if path.exists() and not overwrite:
                 continue
-            X, info = prewrapped_vesicle(V, chi0, CENTRES[side], side)
-            meshio.write(path, meshio.Mesh(X, [("triangle", F.astype(np.int32))]), binary=True)
-            print(f"wrote {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}: "
-                  f"{info['n_wrapped']} vertices on the particle", flush=True)
+            if any(math.isclose(chi0, c) for c in NECK_WINDOWS[side]):
+                X, faces, info = engulfment_mesh(side, chi0, engulf_dir or ROOT / "runs" / "paper" / "fig4")
+                what = (f"frame {info['step']} of {info['run']}: chi = {info['chi']:.4f} under the window's "
+                        f"physics, smallest angle {info['min_angle_deg']:.1f} deg")
+            else:
+                (X, info), faces = prewrapped_vesicle(V, chi0, CENTRES[side], side), F
+                what = f"{info['n_wrapped']} vertices on the particle"
+            meshio.write(path, meshio.Mesh(X, [("triangle", np.asarray(faces, dtype=np.int32))]), binary=True)
+            print(f"wrote {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}: {what}", flush=True)
+
+
+# The windows whose constructed start fails (its rim is a kink: at chi0 = 0.8-0.9 the cap meets the
+# body at 125-145 degrees and a triangle there inverts within 200-400 steps, docs/figure4.md):
+# they start from a frame of a free engulfment instead, whose neck the dynamics made.
+NECK_WINDOWS = {"outside": (0.8, 0.9), "inside": (0.9,)}
+ENGULF_SCAN = (-0.02, 0.08)  # frames whose own chi (rho = 0.025) lies in chi0 + this are evaluated
+
+
+def window_case(side: str, mesh: Path, scheme: str = "vertex_to_surface", chi0: float = 0.5):
+    """The Figure 4 window's case (configs/paper/fig4/{side}.toml's base) on the vesicle ``mesh``."""
+    from vwsim.config import case_from_dict
+
+    base = copy.deepcopy(read_toml(CONFIGS / f"{side}.toml")["base"])
+    base["vesicle"]["shape"] = str(mesh)
+    base["adhesion"]["scheme"] = scheme
+    base["umbrella"]["chi0"] = chi0
+    return case_from_dict(base)
+
+
+def engulfment_mesh(side: str, chi0: float, runs: Path):
+    """The vesicle of the engulfment frame (configs/paper/fig4/engulf_{side}.toml, run into
+    runs/engulf_{side} if it is not there) whose wrapping fraction under the window's own
+    physics (vertex_to_surface, rho = 0.01, the fixed cutoff) is nearest chi0; moved rigidly so
+    that the particle centre is the window's and the vesicle's centroid lies straight below it.
+    Returns (X, faces, info)."""
+    import tempfile
+
+    import meshio
+
+    from vwsim.dynamics.simulation import Simulation
+    from vwsim.geometry.build import build_case_meshes
+    from vwsim.geometry.rotation import quat_to_matrix, rotation_between
+    from vwsim.io.observables import read_observables
+
+    job = runs / f"engulf_{side}"
+    if not (job / "summary.json").exists():
+        cmd = [sys.executable, "-m", "vwsim.cli", "run", str(CONFIGS / f"engulf_{side}.toml"), "-o", str(job)]
+        print("$", " ".join(cmd), flush=True)
+        subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+    obs = read_observables(job / "observables.csv")
+    row = {int(s): i for i, s in enumerate(obs["step"])}
+    best = None
+    with tempfile.TemporaryDirectory() as tmp:
+        for frame in sorted((job / "frames").glob("vesicle_*.vtu")):
+            step = int(frame.stem.split("_")[1])
+            i = row[step]
+            if not chi0 + ENGULF_SCAN[0] <= obs["wrapping_fraction"][i] <= chi0 + ENGULF_SCAN[1]:
+                continue
+            mesh = meshio.read(frame)
+            X, faces = np.asarray(mesh.points, dtype=float), mesh.cells_dict["triangle"]
+            c = np.array([obs["particle_x"][i], obs["particle_y"][i], obs["particle_z"][i]])
+            R = quat_to_matrix(rotation_between(c - X.mean(axis=0), [0.0, 0.0, 1.0]))
+            X = (X - c) @ R.T + np.asarray(CENTRES[side])
+            path = Path(tmp) / f"{step}.ply"
+            meshio.write(path, meshio.Mesh(X, [("triangle", faces.astype(np.int32))]), binary=True)
+            case = window_case(side, path)
+            sim = Simulation.from_case(case, build_case_meshes(case))
+            if best is None or abs(sim.chi - chi0) < abs(best[3]["chi"] - chi0):
+                best = (X, faces, step, {"chi": float(sim.chi), "min_angle_deg": sim.observables()["min_angle_deg"]})
+    if best is None:
+        raise SystemExit(f"error: no frame of {job} has a wrapping fraction near {chi0}")
+    X, faces, step, info = best
+    return X, faces, {**info, "step": step, "run": str(job.relative_to(ROOT) if job.is_relative_to(ROOT) else job)}
 
 
 def read_toml(path: Path) -> dict:
@@ -368,7 +439,7 @@ def main(argv=None) -> int:
                         help="override a base key of both sweeps, e.g. --set adhesion.vertex_area=reference")
     args = parser.parse_args(argv)
     if args.make_meshes:
-        make_meshes(CHI0, overwrite=True)
+        make_meshes(CHI0, overwrite=True, engulf_dir=args.outdir)
         return 0
     outdir = (args.outdir or ROOT / "runs" / "paper" / ("fig4-quick" if args.quick else "fig4")).resolve()
     outdir.mkdir(parents=True, exist_ok=True)
