@@ -1235,6 +1235,15 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
                 + f" ms, {in_seq:.2f} ms in all; the rest, {res['profile_ms'] - in_seq:.2f} ms, is Python "
                 f"(and the profiler's own cost). Timed alone the membrane kernel takes {mk2:.3f} ms and the "
                 f"adhesion pass {a2:.3f} ms on {t2} threads.")
+            if "kick_open" in pk:
+                ko = p10["kick_open"].med
+                add("")
+                add(f"The clearest case is the vertex update `kick_open`: {pk['kick_open']:.3f} ms a step inside "
+                    f"the step against {ko:.3f} ms called alone on the same arrays ({pk['kick_open'] / ko:.1f}x). "
+                    "It does the same arithmetic either way; in the step its x, v and F have been pushed out of "
+                    "the core's own caches by the membrane kernel and the adhesion pass, so it waits on memory. "
+                    "Each part of the step is fast on its own; what the step adds is moving the mesh's arrays "
+                    "between the parts (and, on two threads, between the cores).")
         add("")
         add(f"Dispatch: a call of a trivial numba kernel costs {res['dispatch_us']:.2f} us here and `advance` "
             f"makes {res['profile_calls']} Python-visible calls per step, so the Python layer is of the order of "
