@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vwsim._numba import jit, jit_parallel, prange
+from vwsim._numba import jit
 from vwsim.errors import ConfigError
 from vwsim.geometry.closest_point import (_count_box_cells, _fill_box_cells, _tri_test, bin_boxes, bounding_sphere,
                                           build_mesh_query, closed_mesh_areas, cutoff_signed_distances,
@@ -141,38 +141,19 @@ def adhesion_potential(d, U, rho, r_switch, r_cut):
 
 
 @jit
-def _cull_range(x, lo, hi, r2, cx, cy, cz, dist, closest, near):
-    """_cull for vertices lo..hi: their near ones into near[lo:lo + n]; returns n."""
+def _cull(x, centre, radius, dist, closest, near):
+    """near[:n] = vertices within ``radius`` of ``centre`` (lab); the others get dist = inf and
+    closest = NaN. Returns n."""
     n = 0
-    for i in range(lo, hi):
-        if (x[i, 0] - cx) ** 2 + (x[i, 1] - cy) ** 2 + (x[i, 2] - cz) ** 2 > r2:
+    r2 = radius * radius
+    for i in range(x.shape[0]):
+        if (x[i, 0] - centre[0]) ** 2 + (x[i, 1] - centre[1]) ** 2 + (x[i, 2] - centre[2]) ** 2 > r2:
             dist[i] = np.inf
             closest[i, 0] = closest[i, 1] = closest[i, 2] = np.nan
         else:
-            near[lo + n] = i
+            near[n] = i
             n += 1
     return n
-
-
-@jit_parallel
-def _cull(x, centre, radius, dist, closest, near):
-    """near[:n] = vertices within ``radius`` of ``centre`` (lab), in index order; the others
-    get dist = inf and closest = NaN. Returns n.
-
-    On the two halves of the vertices that the membrane kernel and the integrator use, one per
-    core: done serially, this pass over every vertex (x read, dist and closest written) pushed
-    the calling core's half of x, v and F out of its cache, and the vertex update after the
-    forces took 0.12 ms instead of 0.05 (scripts/bench_step.py --segments, 10,242 vertices)."""
-    nv = x.shape[0]
-    counts = np.zeros(2, dtype=np.int64)
-    r2 = radius * radius
-    for t in prange(2):
-        counts[t] = _cull_range(x, 0 if t == 0 else nv // 2, nv // 2 if t == 0 else nv, r2, centre[0], centre[1],
-                                centre[2], dist, closest, near)
-    half = nv // 2
-    for k in range(counts[1]):  # the second half's list follows the first's
-        near[counts[0] + k] = near[half + k]
-    return counts[0] + counts[1]
 
 
 @jit
