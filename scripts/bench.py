@@ -1240,10 +1240,11 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
                 add("")
                 add(f"The clearest case is the vertex update `kick_open`: {pk['kick_open']:.3f} ms a step inside "
                     f"the step against {ko:.3f} ms called alone on the same arrays ({pk['kick_open'] / ko:.1f}x). "
-                    "It does the same arithmetic either way; in the step its x, v and F have been pushed out of "
-                    "the core's own caches by the membrane kernel and the adhesion pass, so it waits on memory. "
-                    "Each part of the step is fast on its own; what the step adds is moving the mesh's arrays "
-                    "between the parts (and, on two threads, between the cores).")
+                    "It does the same arithmetic either way; in the step the adhesion pass before it (its cull "
+                    "reads x and writes the distances of every vertex on the calling core) has pushed that "
+                    "core's half of x, v and F out of its cache, so it waits on memory and the other core waits "
+                    "for it (docs/performance_notes.md, session 6). Each part of the step is fast on its own; "
+                    "what the step adds is moving the mesh's arrays between the parts and between the cores.")
         add("")
         add(f"Dispatch: a call of a trivial numba kernel costs {res['dispatch_us']:.2f} us here and `advance` "
             f"makes {res['profile_calls']} Python-visible calls per step, so the Python layer is of the order of "
