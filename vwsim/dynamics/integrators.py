@@ -201,8 +201,9 @@ def closing_kick(velocities, forces, inv_mass, half_dt):
 
 @jit_parallel
 def max_speed2(velocities, half):
-    """The largest |v|^2 over the vertices, inf if any is NaN (the runaway guard); ``half`` a
-    (2,) float64 scratch for the two chunks' maxima (so the step loop allocates nothing)."""
+    """The largest |v|^2 over the vertices, inf if any is NaN: the runaway guard's quantity, on
+    its own (the step takes it from ``vertex_open`` / ``kick_open``, which compute it while they
+    write v); ``half`` a (2,) float64 scratch for the two chunks' maxima."""
     n = velocities.shape[0]
     for t in prange(2):
         m = 0.0
