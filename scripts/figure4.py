@@ -1,7 +1,7 @@
 """Figure 4 of the paper, reproduced: energies against the wrapping fraction for three schemes.
 
-    .venv/bin/python scripts/figure4.py --quick [--jobs 2]     # reduced set, ~20 min on 2 cores
-    .venv/bin/python scripts/figure4.py [--jobs N]             # the full set (hours: use more cores)
+    .venv/bin/python scripts/figure4.py --quick [--jobs 2]     # reduced set, ~1.5 min on 2 cores
+    .venv/bin/python scripts/figure4.py [--jobs N]             # the full set, t = 100 (~20 min on 2)
     .venv/bin/python scripts/figure4.py --quick --analyze-only # tables and plot from what has run
     .venv/bin/python scripts/figure4.py --make-meshes          # (re)write configs/paper/fig4/meshes
 
@@ -21,7 +21,10 @@ docs/figure4.md), so each window starts from a vesicle already wrapped to its ch
 of the particle sphere (radius R_p + 0.001, the cap fraction chi0) joined at its rim to a
 spherical body of the remaining area (a sphere with a polar hole, whose rim is the contact
 circle). The meshes are configs/paper/fig4/meshes/{side}_chi{chi0}.ply; the dynamics
-smooths the kink at the rim and the umbrella holds chi.
+smooths the kink at the rim and the umbrella holds chi. The neck windows (NECK_WINDOWS:
+outside 0.8, 0.9, inside 0.9), where that kink inverts triangles, start instead from the frame
+of a free engulfment whose chi under the window's physics is nearest chi0
+(:func:`engulfment_mesh`, configs/paper/fig4/engulf_{side}.toml).
 
 Each window is summarised over the last quarter of its run (the steady-state estimate):
 the means of chi, E_bend and E_total = E_bend + E_adh + E_area + E_volume + E_local_area +
