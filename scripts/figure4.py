@@ -141,8 +141,15 @@ def make_meshes(chi0s, folder: Path = MESHES, overwrite: bool = False, engulf_di
             else:
                 (X, info), faces = prewrapped_vesicle(V, chi0, CENTRES[side], side), F
                 what = f"{info['n_wrapped']} vertices on the particle"
-            meshio.write(path, meshio.Mesh(X, [("triangle", np.asarray(faces, dtype=np.int32))]), binary=True)
-            print(f"wrote {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}: {what}", flush=True)
+            faces = np.asarray(faces, dtype=np.int32)
+            name = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+            if path.exists():  # meshio stamps the time into the header: keep a file whose mesh is the same
+                old = meshio.read(path)
+                if np.array_equal(old.points, X) and np.array_equal(old.cells_dict["triangle"], faces):
+                    print(f"unchanged {name}: {what}", flush=True)
+                    continue
+            meshio.write(path, meshio.Mesh(X, [("triangle", faces)]), binary=True)
+            print(f"wrote {name}: {what}", flush=True)
 
 
 # The windows whose constructed start fails (its rim is a kink: at chi0 = 0.8-0.9 the cap meets the
