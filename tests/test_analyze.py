@@ -36,7 +36,8 @@ def observables(chi_end: float, n: int = 41, dt: float = 0.001, log_every: int =
                 energy_adhesion=-0.3 * chi, energy_umbrella=0.01 * chi, energy_kinetic=np.full(n, 1e-4),
                 reduced_volume=1.0 - 0.1 * chi, rotation_angle=np.linspace(0.0, 0.8, n),
                 axis_azimuth=np.linspace(-1.0, 1.0, n), axis_polar=np.linspace(0.2, 1.4, n),
-                contact_vertices=np.round(100 * chi), inverted_faces=np.zeros(n), edge_flips=np.zeros(n))
+                contact_vertices=np.round(100 * chi), inverted_faces=np.zeros(n), edge_flips=np.zeros(n),
+                coverage=np.minimum(1.0, 1.05 * chi), engulfed=(1.05 * chi >= 0.95).astype(float))
     cols["energy_total"] = sum(cols[c] for c in COLUMNS if c.startswith("energy_") and c != "energy_total")
     return cols
 
@@ -372,3 +373,28 @@ def test_real_sweep(tmp_path):
         assert row["t_chi50 [tau]"] == t50
     for name in PLOTS + tuple(f"snapshot_{r['run']}.png" for r in rows):
         assert (tmp_path / "figs" / name).stat().st_size > 20_000, name
+
+
+def test_state_reads_engulfed_and_flags_chi_beyond_the_shell_as_suspect():
+    from vwsim.analysis.tables import chi_limit, state_of
+
+    # (1 + rho / R_eff)^2 with R_eff = sqrt(A_p / 4 pi): a sphere of radius 0.2 and rho 0.01
+    assert chi_limit(0.01, 4 * math.pi * 0.04) == pytest.approx(1.05**2, rel=1e-12)
+    assert chi_limit(None, 1.0) == 1.0
+    lim = 1.05**2
+    assert state_of(0.8, engulfed=1.0, limit=lim) == "full"  # a bridged cube: engulfed below chi 0.9
+    assert state_of(0.93, engulfed=0.0, limit=lim) == "partial"  # chi high, neck still open
+    assert state_of(0.93) == "full"  # a run without the coverage columns: chi decides
+    assert state_of(2.14, engulfed=1.0, limit=lim) == "suspect"  # vertices crowding onto the particle
+    assert state_of(0.05, engulfed=0.0, limit=lim) == "unwrapped"
+
+
+def test_rows_carry_coverage_and_the_suspect_state(tmp_path):
+    make_run(tmp_path / "a", chi_end=0.95, case={"adhesion.rho": 0.01})
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    summary["final"]["wrapping_fraction"] = 1.5  # beyond any shell around a particle of area 0.5
+    summary["particle_area"] = 0.5
+    (tmp_path / "a" / "summary.json").write_text(json.dumps(summary))
+    row = summarize_runs([tmp_path / "a"])[0]
+    assert row["coverage"] == summary["final"]["coverage"] and row["engulfed"] == 1.0
+    assert row["state"] == "suspect"

@@ -94,6 +94,16 @@ BAD = [
     ("[umbrella]\nk = -1\n", "umbrella.k", ">= 0"),
     ("[run]\nstop_at_chi = -0.5\n", "run.stop_at_chi", ">= 0"),
     ("[thermal]\nkT = -0.1\n", "thermal.kT", ">= 0"),
+    ("[run]\nsettle_window = -1\n", "run.settle_window", ">= 0"),
+    ("[run]\nsettle_tol = 0\n", "run.settle_tol", "> 0"),
+    ("[run]\nstop_when_engulfed = 1\n", "run.stop_when_engulfed", "true or false"),
+    ("[particle]\nrotation = \"paper\"\n", "particle.rotation", "expected one of newton, paper_eq12"),
+    ("[particle]\nrotation = \"paper_eq12\"\n[thermal]\nkT = 5e-4\n", "particle.rotation", "thermal.kT = 0"),
+    ("[membrane]\nmodel = \"helfrich\"\n", "membrane.model", "expected one of vwsim, paper"),
+    ("[membrane]\nmodel = \"paper\"\nk_local_area = 50\n", "membrane.k_local_area", "no local area"),
+    ("[membrane]\nk_local_area = 0\n", "adhesion.vertex_area", "'voronoi'"),
+    ("[membrane]\nmodel = \"paper\"\n[adhesion]\nvertex_area = \"reference\"\n", "adhesion.vertex_area",
+     "k_local_area > 0"),
     ("[vesicle]\nrelax = 1\n", "vesicle.relax", "true or false"),
     ("[run]\nname = \"a/b\"\n", "run.name", "plain name"),
     ("vesicle = 3\n", "vesicle", "expected a table"),
@@ -151,3 +161,17 @@ def test_the_case_vocabulary_matches_the_adhesion_model():
     assert config.VERTEX_AREAS == adhesion.VERTEX_AREAS
     assert config.QUADRATURES == adhesion.QUADRATURES
     assert config.BOND_SIGNS == adhesion.BOND_SIGNS
+
+
+def test_paper_membrane_model_is_the_paper_as_printed():
+    case = case_from_dict({"membrane": {"model": "paper"}})
+    assert case.membrane.k_local_area == 0.0 and case.membrane.k_tether == 1.0
+    assert case.adhesion.vertex_area == "voronoi" and case.membrane.flip_every > 0
+    # the vwsim model keeps its own defaults, and the paper model accepts what it allows
+    default = case_from_dict({})
+    assert default.membrane.model == "vwsim" and default.membrane.k_local_area > 0
+    assert default.adhesion.vertex_area == "reference"
+    soft = case_from_dict({"membrane": {"model": "paper", "k_tether": 5.0}, "adhesion": {"vertex_area": "barycentric"}})
+    assert soft.membrane.k_tether == 5.0 and soft.adhesion.vertex_area == "barycentric"
+    # the resolved case round-trips (its vertex_area is written out)
+    assert case_from_dict(case.to_dict()).to_dict() == case.to_dict()

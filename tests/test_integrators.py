@@ -183,3 +183,27 @@ def test_opening_passes_return_the_runaway_guards_max_speed(kicks):
         drift(xr, vr, 0.01)
         np.testing.assert_array_equal(x, xr)
         np.testing.assert_array_equal(v, vr)
+
+
+@pytest.mark.parametrize("gamma_rot", [0.0, 1.0, 50.0])
+def test_paper_eq12_rotation_turns_at_the_overdamped_rate_without_memory(gamma_rot):
+    """Eq. 12 read literally: L = dt (tau - gamma_rot L_prev) each step, so under a constant
+    torque about a principal axis L goes to tau dt / (1 + gamma_rot dt) at once (no spin-up)
+    and the angle grows linearly, by L / I per unit time; Newton would give tau t^2 / (2 I)."""
+    from vwsim.dynamics.integrators import paper_eq12_rotation
+
+    inertia = np.array([0.02, 0.03, 0.05])
+    dt, tau, n = 0.001, 0.04, 2000
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    Lb = np.zeros(3)
+    torque = np.array([0.0, 0.0, tau])
+    for _ in range(n):
+        paper_eq12_rotation(q, Lb, torque, inertia, gamma_rot, dt)
+    L_star = tau * dt / (1 + gamma_rot * dt)
+    assert Lb[2] == pytest.approx(L_star, rel=1e-12)
+    # the angle: sum over steps of L_k dt / I, L_k = L* (1 - (-gamma dt)^k) (the geometric series)
+    r = -gamma_rot * dt
+    expect = sum(L_star * (1 - r ** (k + 1)) for k in range(n)) * dt / inertia[2]
+    angle = 2 * math.atan2(np.linalg.norm(q[1:]), q[0])
+    assert angle == pytest.approx(expect, rel=1e-9)
+    assert angle < 1e-2 * tau * (n * dt) ** 2 / (2 * inertia[2])  # ~1/(n dt) of Newton's

@@ -344,3 +344,58 @@ def test_a_sweep_skips_a_job_that_stopped_at_chi(tmp_path):
     job = tmp_path / "job"
     run_case(_with_stop(write_case(tmp_path, steps=600), 0.01), job)
     assert job_state(job, 600)[2] == "skip"
+
+
+def _with_run_keys(path, **keys):
+    """The case file at ``path`` with [run] keys added (in place)."""
+    lines = "".join(f"{k} = {str(v).lower() if isinstance(v, bool) else v}\n" for k, v in keys.items())
+    path.write_text(path.read_text().replace("[run]\n", "[run]\n" + lines, 1))
+    return path
+
+
+def test_settle_window_ends_the_run_once_chi_stays_within_the_tolerance(tmp_path):
+    full = run_case(write_case(tmp_path, steps=600, name="full.toml"), tmp_path / "full")
+    obs = read_observables(tmp_path / "full" / "observables.csv")
+    t, chi = obs["time"], obs["wrapping_fraction"]
+    window, tol = 0.2, 0.02
+    # the first logged row at which the run has lasted the window and max - min of chi over
+    # the rows within the window is below tol, worked out here on the full run's rows
+    expect = next(k for k in range(len(t)) if t[k] - t[0] >= window - 1e-12 and
+                  np.ptp(chi[(t >= t[k] - window - 1e-12) & (t <= t[k])]) < tol)
+    assert 0 < expect < len(t) - 1, "the case must settle inside the run for the test to mean anything"
+    stopped = run_case(_with_run_keys(write_case(tmp_path, steps=600, name="s.toml"), settle_window=window,
+                                      settle_tol=tol), tmp_path / "s")
+    assert stopped.status == "completed" and stopped.steps == int(obs["step"][expect])
+    assert stopped.summary["stopped"].startswith("settled")
+    assert stopped.summary["stop_rule"]["settle_window"] == window
+    # resumed with the same stop: nothing to do; with the window removed it runs on to the end
+    again = run_case(tmp_path / "s.toml", tmp_path / "s", resume=True)
+    assert again.steps == stopped.steps
+    on = run_case(write_case(tmp_path, steps=600, name="on.toml"), tmp_path / "s", resume=True)
+    assert on.steps == 600 and on.summary["final"] == full.summary["final"]
+
+
+def test_settle_window_counts_rows_from_before_a_resume(tmp_path):
+    """A window that straddles a checkpoint stops where the uninterrupted run stops."""
+    keys = dict(settle_window=0.2, settle_tol=0.02)
+    whole = run_case(_with_run_keys(write_case(tmp_path, steps=600, name="w.toml"), **keys), tmp_path / "w")
+    assert whole.summary.get("stopped")
+    first = whole.steps - 40  # a checkpoint inside the window (the case checkpoints every 100 steps)
+    part = _with_run_keys(write_case(tmp_path, steps=600, ckpt=20, name="p.toml"), **keys)
+    run_case(part, tmp_path / "p", steps=first)
+    resumed = run_case(part, tmp_path / "p", resume=True)
+    assert resumed.steps == whole.steps
+    assert resumed.summary["final"] == whole.summary["final"]
+
+
+def test_stop_when_engulfed_ends_the_run_at_the_first_engulfed_row(tmp_path):
+    path = write_case(tmp_path, steps=600, name="e.toml")
+    run_case(path, tmp_path / "ref")
+    eng = read_observables(tmp_path / "ref" / "observables.csv")["engulfed"]
+    path = _with_run_keys(path, stop_when_engulfed=True)
+    res = run_case(path, tmp_path / "e")
+    if eng.max() < 1:
+        assert res.steps == 600 and not res.summary.get("stopped")
+    else:
+        first = int(np.argmax(eng >= 1))
+        assert res.steps == 20 * first and res.summary["stopped"].startswith("engulfed")

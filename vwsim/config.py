@@ -35,7 +35,13 @@ BOND_SIGNS = ("one_ring", "vertex_normal")  # vertex_to_vertex inside test (docs
 SITES = ("north_pole", "south_pole", "waist", "dimple")
 ORIENTATIONS = ("corner", "face", "edge", "tip", "side", "rim", "concave", "convex", "identity")
 MOBILITY = ("all", "none", "translation", "rotation")
+ROTATIONS = ("newton", "paper_eq12")  # particle rotation law (docs/dynamics.md)
+MEMBRANE_MODELS = ("vwsim", "paper")  # membrane.model (docs/mesh_upkeep.md)
 MESH_SUFFIXES = (".ply", ".stl", ".obj", ".off", ".vtk", ".vtu", ".msh", ".gltf", ".glb", ".mesh")
+
+
+RUN_LENGTH_KEYS = ("steps", "stop_at_chi", "stop_when_engulfed", "settle_window", "settle_tol")
+"""[run] keys that set how long a run goes on: a longer run or a changed stop is the same job."""
 
 
 def is_icosphere_count(n: int) -> bool:
@@ -63,6 +69,14 @@ class RunConfig:
     frame_every: int = 1000
     checkpoint_every: int = 10000
     stop_at_chi: float = 0.0  # end the run once a logged chi reaches this (0: never); no fission after it
+    stop_when_engulfed: bool = False  # end the run at the first logged row with engulfed = 1
+    settle_window: float = 0.0  # end the run once chi has stayed within settle_tol over this time (0: never)
+    settle_tol: float = 0.01
+
+    @property
+    def stop_rule(self) -> dict:
+        """The keys that can end a run before run.steps (vwsim.run's early stops)."""
+        return {k: getattr(self, k) for k in RUN_LENGTH_KEYS if k != "steps"}
 
     @property
     def t_end(self) -> float:
@@ -97,8 +111,13 @@ class VesicleConfig:
 
 @dataclass(frozen=True)
 class MembraneConfig:
-    """``[membrane]``: mesh upkeep and local incompressibility (beyond the paper; see docs/mesh_upkeep.md)."""
+    """``[membrane]``: mesh upkeep and local incompressibility (beyond the paper; see docs/mesh_upkeep.md).
 
+    ``model = "paper"`` is the paper's membrane as printed: global area and volume penalties
+    only (k_local_area 0), Voronoi adhesion weights, and soft tethers (k_tether 1) with edge
+    flips, the upkeep the mesh cannot run without."""
+
+    model: str = "vwsim"
     flip_every: int = 20
     k_local_area: float = 100.0
     k_tether: float = 10.0
@@ -116,6 +135,7 @@ class ParticleConfig:
     mass_ratio: float = 1e-4
     gamma: float | str = "auto"
     gamma_rot: float = 1.0
+    rotation: str = "newton"
     mobile: str = "all"
     site: str = "north_pole"
     center: tuple[float, float, float] | None = None
@@ -345,6 +365,9 @@ def _parse_run(sec: dict, default_name: str) -> RunConfig:
         frame_every=_integer("run.frame_every", sec.get("frame_every", 1000), ge=0),
         checkpoint_every=_integer("run.checkpoint_every", sec.get("checkpoint_every", 10000), ge=0),
         stop_at_chi=_number("run.stop_at_chi", sec.get("stop_at_chi", 0.0), ge=0),
+        stop_when_engulfed=_boolean("run.stop_when_engulfed", sec.get("stop_when_engulfed", False)),
+        settle_window=_number("run.settle_window", sec.get("settle_window", 0.0), ge=0),
+        settle_tol=_number("run.settle_tol", sec.get("settle_tol", 0.01), gt=0),
     )
 
 
@@ -377,14 +400,25 @@ def _parse_vesicle(sec: dict, base_dir: Path) -> VesicleConfig:
     )
 
 
+PAPER_MEMBRANE = {"k_local_area": 0.0, "k_tether": 1.0}
+"""membrane.model = "paper": the defaults it changes (the paper has neither term; soft tethers
+are the least upkeep a mesh under adhesion runs with, docs/mesh_upkeep.md)."""
+
+
 def _parse_membrane(sec: dict) -> MembraneConfig:
     _check_keys(sec, "membrane", _fields(MembraneConfig))
-    d = MembraneConfig()
+    model = _choice("membrane.model", sec.get("model", MembraneConfig.model), MEMBRANE_MODELS)
+    d = MembraneConfig(model=model, **(PAPER_MEMBRANE if model == "paper" else {}))
+    if model == "paper" and _number("membrane.k_local_area", sec.get("k_local_area", 0.0), ge=0) > 0:
+        raise ConfigError("membrane.k_local_area",
+                          "membrane.model = 'paper' has no local area constraint: leave k_local_area out "
+                          "or use model = 'vwsim'")
     tmin = _number("membrane.tether_min", sec.get("tether_min", d.tether_min), gt=0)
     tmax = _number("membrane.tether_max", sec.get("tether_max", d.tether_max), gt=0)
     if not tmin < 1.0 < tmax:
         raise ConfigError("membrane.tether_min", f"expected tether_min < 1 < tether_max, got {tmin:g} and {tmax:g}")
     return MembraneConfig(
+        model=model,
         flip_every=_integer("membrane.flip_every", sec.get("flip_every", d.flip_every), ge=0),
         k_local_area=_number("membrane.k_local_area", sec.get("k_local_area", d.k_local_area), ge=0),
         k_tether=_number("membrane.k_tether", sec.get("k_tether", d.k_tether), ge=0),
@@ -445,6 +479,7 @@ def _parse_particle(sec: dict, base_dir: Path) -> ParticleConfig:
         mass_ratio=_number("particle.mass_ratio", sec.get("mass_ratio", d.mass_ratio), gt=0),
         gamma=gamma,
         gamma_rot=_number("particle.gamma_rot", sec.get("gamma_rot", d.gamma_rot), ge=0),
+        rotation=_choice("particle.rotation", sec.get("rotation", d.rotation), ROTATIONS),
         mobile=mobile,
         site=_choice("particle.site", sec.get("site", d.site), SITES),
         center=center,
@@ -456,9 +491,9 @@ def _parse_particle(sec: dict, base_dir: Path) -> ParticleConfig:
     )
 
 
-def _parse_adhesion(sec: dict) -> AdhesionConfig:
+def _parse_adhesion(sec: dict, membrane: MembraneConfig) -> AdhesionConfig:
     _check_keys(sec, "adhesion", _fields(AdhesionConfig))
-    d = AdhesionConfig()
+    d = AdhesionConfig(vertex_area="voronoi" if membrane.model == "paper" else AdhesionConfig.vertex_area)
     cutoff = sec.get("cutoff", d.cutoff)
     if isinstance(cutoff, str):
         cutoff = _choice("adhesion.cutoff", cutoff, ("auto",))
@@ -466,6 +501,11 @@ def _parse_adhesion(sec: dict) -> AdhesionConfig:
         cutoff = _number("adhesion.cutoff", cutoff, gt=0)
     vertex_area = _choice("adhesion.vertex_area", sec.get("vertex_area", d.vertex_area), VERTEX_AREAS)
     quadrature = _choice("adhesion.quadrature", sec.get("quadrature", d.quadrature), QUADRATURES)
+    if vertex_area == "reference" and membrane.k_local_area == 0:
+        # measured: a side-wise rod reached chi = 2.14 (docs/adhesion.md, "Vertex weights")
+        raise ConfigError("adhesion.vertex_area",
+                          "'reference' weights need membrane.k_local_area > 0 (without the local area "
+                          "constraint vertices crowd onto the particle and chi exceeds 1); use 'voronoi'")
     if quadrature == "edge_midpoints" and vertex_area != "reference":
         raise ConfigError("adhesion.quadrature", f"'edge_midpoints' needs vertex_area = 'reference', got {vertex_area!r}")
     return AdhesionConfig(
@@ -498,7 +538,12 @@ def case_from_dict(raw: Mapping, *, default_name: str = "case", base_dir: str | 
             raise _unknown(k, k, SECTIONS)
     base_dir = Path(base_dir)
     particle = _parse_particle(_section(raw, "particle"), base_dir)
-    adhesion = _parse_adhesion(_section(raw, "adhesion"))
+    membrane = _parse_membrane(_section(raw, "membrane"))
+    adhesion = _parse_adhesion(_section(raw, "adhesion"), membrane)
+    thermal = _parse_simple(ThermalConfig, _section(raw, "thermal"), "thermal", {"kT": {"ge": 0}})
+    if particle.rotation == "paper_eq12" and thermal.kT > 0:
+        raise ConfigError("particle.rotation",
+                          "'paper_eq12' has no fluctuation-dissipation partner; use it with thermal.kT = 0")
     if adhesion.scheme == "analytic_sphere" and particle.shape != "sphere":
         raise ConfigError("adhesion.scheme",
                           f"analytic_sphere needs particle.shape = 'sphere', got '{particle.shape}'")
@@ -510,10 +555,10 @@ def case_from_dict(raw: Mapping, *, default_name: str = "case", base_dir: str | 
         particle=particle,
         adhesion=adhesion,
         umbrella=umbrella,
-        thermal=_parse_simple(ThermalConfig, _section(raw, "thermal"), "thermal", {"kT": {"ge": 0}}),
+        thermal=thermal,
         units=_parse_simple(UnitsConfig, _section(raw, "units"), "units",
                             {"length_um": {"gt": 0}, "time_s": {"gt": 0}, "energy_kBT": {"gt": 0}}),
-        membrane=_parse_membrane(_section(raw, "membrane")),
+        membrane=membrane,
         base_dir=str(base_dir),
     )
 

@@ -129,12 +129,40 @@ def run_case(source: str | Path | Mapping | Case, outdir: str | Path | None = No
 RUN_LOCK = ".run.lock"
 
 
-def _stopped_early(summary: dict, stop_at_chi: float) -> bool:
-    """Did this completed run end at a run.stop_at_chi that the case still asks for? (A case
-    with the stop raised or removed goes on from the checkpoint.)"""
-    final = summary.get("final") or {}
-    return (bool(summary.get("stopped")) and stop_at_chi > 0.0
-            and float(final.get("wrapping_fraction", -math.inf)) >= stop_at_chi)
+def _stopped_early(summary: dict, cfg) -> bool:
+    """Did this completed run end at an early stop (run.stop_at_chi, stop_when_engulfed,
+    settle_window) that the case still asks for? A case whose stop keys changed goes on from
+    the checkpoint."""
+    if not summary.get("stopped"):
+        return False
+    if "stop_rule" in summary:
+        return summary["stop_rule"] == cfg.stop_rule
+    final = summary.get("final") or {}  # a summary from before stop_rule was recorded
+    return cfg.stop_at_chi > 0.0 and float(final.get("wrapping_fraction", -math.inf)) >= cfg.stop_at_chi
+
+
+class SettleWatch:
+    """run.settle_window: chi is settled once the run has lasted the window and every logged
+    chi within the last window lies within settle_tol of each other (max - min < tol)."""
+
+    def __init__(self, window: float, tol: float):
+        self.window, self.tol = window, tol
+        self.t0: float | None = None
+        self.rows: list[tuple[float, float]] = []
+
+    def push(self, t: float, chi: float) -> bool:
+        """Record a logged row; True when chi has settled."""
+        if self.window <= 0:
+            return False
+        if self.t0 is None:
+            self.t0 = t
+        self.rows.append((t, chi))
+        while self.rows and self.rows[0][0] < t - self.window:
+            self.rows.pop(0)
+        if t - self.t0 < self.window or not all(math.isfinite(c) for _, c in self.rows):
+            return False
+        chis = [c for _, c in self.rows]
+        return max(chis) - min(chis) < self.tol
 
 
 @contextlib.contextmanager
@@ -177,6 +205,19 @@ def folder_is_running(outdir: Path) -> bool:
         return False
 
 
+def _early_stop(cfg, row: dict, settle: SettleWatch) -> str | None:
+    """Why this logged row ends the run before run.steps, or None (settle sees every row)."""
+    settled = settle.push(row["time"], row["wrapping_fraction"])
+    if 0.0 < cfg.stop_at_chi <= row["wrapping_fraction"]:
+        return f"the wrapping fraction reached {row['wrapping_fraction']:.4f} >= run.stop_at_chi = {cfg.stop_at_chi:g}"
+    if cfg.stop_when_engulfed and row["engulfed"]:
+        return f"engulfed (coverage {row['coverage']:.4f}; run.stop_when_engulfed)"
+    if settled:
+        return (f"settled: chi stayed within {cfg.settle_tol:g} over the last run.settle_window = "
+                f"{cfg.settle_window:g} (chi {row['wrapping_fraction']:.4f})")
+    return None
+
+
 def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
     """run_case's body, under the folder's run lock."""
     from vwsim.dynamics.simulation import Simulation
@@ -197,7 +238,7 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
         if summary_path.exists():
             summary = json.loads(summary_path.read_text())
             if summary.get("status") == "completed" and (
-                    sim.step_count >= cfg.steps or _stopped_early(summary, cfg.stop_at_chi)):
+                    sim.step_count >= cfg.steps or _stopped_early(summary, cfg)):
                 return RunResult(outdir, "completed", sim.step_count, summary)
     if sim is None:
         from vwsim.geometry.build import build_case_meshes
@@ -212,8 +253,16 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
     resumed = start_step > 0
     obs = ObservablesWriter(outdir / "observables.csv", resume_from_step=start_step if resumed else None)
     frames = FrameWriter(outdir, resume_from_step=start_step if resumed else None) if cfg.frame_every else None
+    settle = SettleWatch(cfg.settle_window, cfg.settle_tol)
+    if resumed and cfg.settle_window > 0:  # the window reaches back before the checkpoint
+        from vwsim.io.observables import read_observables
+
+        kept = read_observables(outdir / "observables.csv")
+        for t, chi in zip(kept.get("time", ()), kept.get("wrapping_fraction", ())):
+            settle.push(float(t), float(chi))
     if not resumed:
         obs.write(sim.observables())
+        settle.push(sim.time, obs.last_row["wrapping_fraction"])
         if frames:
             frames.write(sim.step_count, sim.time, *sim.frame_data())
 
@@ -229,7 +278,8 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
         s = {"status": status, "steps": sim.step_count, "wall_seconds": wall,
              "steps_per_second": done / wall if wall > 0 else 0.0,
              "n_vesicle_vertices": sim.n_vertices, "n_particle_vertices": sim.n_particle_vertices,
-             "threads": threads, "adhesion_cutoff": sim.cutoff, "final": obs.last_row or sim.observables()}
+             "threads": threads, "adhesion_cutoff": sim.cutoff, "particle_area": sim.particle_area,
+             "coverage_distance": sim.coverage_distance, "final": obs.last_row or sim.observables()}
         if extra:
             s.update(extra)
         _write_json_atomic(summary_path, s)
@@ -261,9 +311,9 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
                     if progress:
                         wall = time.perf_counter() - t0
                         progress(s, cfg.steps, row["wrapping_fraction"], (s - start_step) / max(wall, 1e-9))
-                    if 0.0 < cfg.stop_at_chi <= row["wrapping_fraction"]:
-                        stopped = (f"the wrapping fraction reached {row['wrapping_fraction']:.4f} "
-                                   f">= run.stop_at_chi = {cfg.stop_at_chi:g} at step {s}")
+                    stopped = _early_stop(cfg, row, settle)
+                    if stopped:
+                        stopped += f" at step {s}"
                         break
                 if cfg.frame_every and s % cfg.frame_every == 0:
                     frames.write(s, sim.time, *sim.frame_data())
@@ -283,8 +333,11 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
             raise
     if status == "completed" and obs.last_row is not None and int(obs.last_row["step"]) != sim.step_count:
         obs.write(sim.observables())
+    if status == "completed" and frames and sim.step_count % cfg.frame_every:
+        frames.write(sim.step_count, sim.time, *sim.frame_data())  # the final state, for snapshots
     save_checkpoint()
-    result = summary(status, time.perf_counter() - t0, {"stopped": stopped} if stopped else None)
+    result = summary(status, time.perf_counter() - t0,
+                     {"stopped": stopped, "stop_rule": cfg.stop_rule} if stopped else None)
     obs.close()
     if stopped:
         log(f"stopped early: {stopped}")

@@ -44,7 +44,7 @@ from typing import Any, Callable, Sequence
 
 import tomli_w
 
-from vwsim.config import MESH_SUFFIXES, case_from_dict, read_toml, set_dotted
+from vwsim.config import MESH_SUFFIXES, RUN_LENGTH_KEYS, case_from_dict, read_toml, set_dotted
 from vwsim.errors import ConfigError, VwsimError
 from vwsim.run import folder_is_running
 
@@ -108,6 +108,11 @@ class Job:
     @property
     def steps(self) -> int:
         return self.case["run"]["steps"]
+
+    @property
+    def stop_rule(self) -> dict:
+        """The job's early-stop keys (vwsim.config.RunConfig.stop_rule)."""
+        return {k: self.case["run"][k] for k in RUN_LENGTH_KEYS if k != "steps"}
 
     def case_toml(self, job_dir: Path) -> str:
         """The job's case.toml, with mesh paths relative to ``job_dir`` so the tree can move."""
@@ -273,13 +278,17 @@ def _slug(params: dict[str, Any], fallback: str) -> str:
 
 
 def _identity(case: dict, root: Path) -> dict:
-    """The part of a resolved case that names a job: all of it but run.name and run.steps.
+    """The part of a resolved case that names a job: all of it but run.name and the keys of
+    its length (RUN_LENGTH_KEYS: run.steps and the early stops), so that a longer run or a
+    changed stop resumes the same job.
 
     Mesh paths are taken relative to ``root`` (the sweep file's folder), so moving the
     project tree keeps every job id.
     """
     ident = copy.deepcopy(case)
-    del ident["run"]["name"], ident["run"]["steps"]
+    del ident["run"]["name"]
+    for key in RUN_LENGTH_KEYS:
+        del ident["run"][key]
     for section in ("vesicle", "particle"):
         if Path(ident[section]["shape"]).is_absolute():
             ident[section]["shape"] = os.path.relpath(ident[section]["shape"], root)
@@ -387,8 +396,11 @@ def _read_summary(job_dir: Path) -> dict | None:
     return summary if isinstance(summary, dict) else None
 
 
-def job_state(job_dir: Path, target_steps: int) -> tuple[str, int | None, str]:
-    """(status, steps done, action) of a job folder, from its summary.json and checkpoint.h5."""
+def job_state(job_dir: Path, target_steps: int, stop_rule: dict | None = None) -> tuple[str, int | None, str]:
+    """(status, steps done, action) of a job folder, from its summary.json and checkpoint.h5.
+
+    A run that ended at an early stop is done while ``stop_rule`` (the job's stop keys) is the
+    one it stopped under, or always when ``stop_rule`` is None."""
     summary = _read_summary(job_dir)
     has_checkpoint = (job_dir / "checkpoint.h5").is_file()
     if summary is None:
@@ -396,9 +408,15 @@ def job_state(job_dir: Path, target_steps: int) -> tuple[str, int | None, str]:
     status, steps = str(summary.get("status")), summary.get("steps")
     steps = steps if isinstance(steps, int) else None
     if status == "unstable" or (status == "completed" and (
-            (steps is not None and steps >= target_steps) or bool(summary.get("stopped")))):
+            (steps is not None and steps >= target_steps) or _stopped_under(summary, stop_rule))):
         return status, steps, "skip"
     return status, steps, "resume" if has_checkpoint else "new"
+
+
+def _stopped_under(summary: dict, stop_rule: dict | None) -> bool:
+    if not summary.get("stopped"):
+        return False
+    return stop_rule is None or "stop_rule" not in summary or summary["stop_rule"] == stop_rule
 
 
 def _same_job(job_dir: Path, job: Job) -> bool:
@@ -411,7 +429,9 @@ def _same_job(job_dir: Path, job: Job) -> bool:
                 case[section]["shape"] = str((job_dir / shape).resolve())
         mine = copy.deepcopy(job.case)
         for c in (case, mine):
-            del c["run"]["name"], c["run"]["steps"]
+            del c["run"]["name"]
+            for key in RUN_LENGTH_KEYS:
+                c["run"].pop(key, None)
     except (ConfigError, KeyError, TypeError):
         return False
     return case == mine
@@ -456,7 +476,7 @@ def plan(sweep: Sweep, outdir: Path) -> list[JobRun]:
     runs = []
     for job in sweep.jobs:
         path = _locate(job, outdir)
-        status, steps, action = job_state(path, job.steps)
+        status, steps, action = job_state(path, job.steps, job.stop_rule)
         slurm_job = previous.get(job.job_id, "")
         if action != "skip" and slurm_job in active:
             action = "queued"

@@ -26,10 +26,14 @@ import numpy as np
 from vwsim.config import UnitsConfig, VesicleConfig, read_toml
 from vwsim.errors import ConfigError
 
-# Final-state thresholds on the wrapping fraction chi (last logged row of a run).
+# Final states (last logged row of a run). Where the run logs the geometric coverage, full
+# means engulfed (vwsim.geometry.coverage: the neck has closed); runs from before it use chi.
 UNWRAPPED_BELOW = 0.1   # chi < 0.1: unwrapped
-FULL_AT = 0.9           # chi >= 0.9: full; anything between: partial
-STATES = ("unwrapped", "partial", "full")
+FULL_AT = 0.9           # without an engulfed column: chi >= 0.9 is full; anything between: partial
+STATES = ("unwrapped", "partial", "full", "suspect")
+# suspect: chi above (1 + rho / R_eff)^2, the area of a shell one Morse range outside the
+# particle (R_eff = sqrt(A_p / 4 pi)): more membrane in the well than can lie around the
+# particle, e.g. vertices crowding onto it (docs/analyze.md)
 # Wrapping fractions whose first crossing time is reported (t_chi50, t_chi90).
 CHI_MARKS = (0.5, 0.9)
 # The bending modulus of Table 1 in simulation units: [units].energy_kBT is its value in
@@ -60,12 +64,24 @@ def column(name: str, dim: str | None, units: str) -> str:
     return f"{name} [{UNIT_LABELS[units][dim]}]"
 
 
-def state_of(chi: float | None) -> str | None:
-    """unwrapped (chi < UNWRAPPED_BELOW), full (chi >= FULL_AT) or partial; None without a value."""
+def chi_limit(rho: float | None, particle_area: float | None) -> float:
+    """The largest credible chi, (1 + rho / R_eff)^2; 1 where rho or the particle's area is unknown."""
+    if not rho or not particle_area:
+        return 1.0
+    return (1.0 + rho / math.sqrt(particle_area / (4 * math.pi))) ** 2
+
+
+def state_of(chi: float | None, engulfed: float | None = None, limit: float = math.inf) -> str | None:
+    """suspect (chi > limit), unwrapped (chi < UNWRAPPED_BELOW), full (engulfed, or without an
+    engulfed value chi >= FULL_AT) or partial; None without a chi."""
     if chi is None:
         return None
+    if chi > limit:
+        return "suspect"
     if chi < UNWRAPPED_BELOW:
         return "unwrapped"
+    if engulfed is not None:
+        return "full" if engulfed >= 1 else "partial"
     return "full" if chi >= FULL_AT else "partial"
 
 
@@ -335,7 +351,11 @@ def run_row(run: RunData, keys: Sequence[str], units: str = "sim") -> dict[str, 
     for level in CHI_MARKS:
         t = crossing_time(time, chi, level)
         row[column(f"t_chi{round(level * 100)}", "time", units)] = None if t is None else t * t_s
-    row["state"] = state_of(chi_final)
+    row["coverage"] = fin("coverage")
+    row["engulfed"] = fin("engulfed")
+    limit = chi_limit(_finite(run.get("adhesion.rho", None)),
+                      _finite(run.summary.get("particle_area")) if run.summary else None)
+    row["state"] = state_of(chi_final, row["engulfed"], limit)
     for name in ("rotation_angle", "axis_azimuth", "axis_polar"):
         row[column(name, "angle", units)] = fin(name)
     row["E_bend_norm"] = e_bend / (8 * math.pi * kappa_b) if e_bend is not None and kappa_b else None

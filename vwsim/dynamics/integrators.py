@@ -253,6 +253,21 @@ def particle_close(vc, force_p, inv_mass, q, Lb, torque, half_dt, translates, ro
         torque_kick(q, Lb, torque, half_dt)
 
 
+@jit
+def paper_eq12_rotation(q, Lb, torque, inertia, gamma_rot, dt):
+    """One step of the paper's Eqs. 10-14 read literally (``particle.rotation = "paper_eq12"``).
+
+    L_b = dt (R^T tau - gamma_rot L_b'), with L_b' the step before's (Eq. 10's drag
+    -gamma_rot I omega, omega = I^-1 L_b'), is recomputed from the torque every step
+    (Eq. 12); q is then turned by omega = I^-1 L_b for dt (Eqs. 13-14, by free_rotor).
+    The rotation is overdamped with mobility dt / I: no angular momentum is carried over.
+    """
+    for k in range(3):
+        Lb[k] *= -gamma_rot * dt
+    torque_kick(q, Lb, torque, dt)
+    free_rotor(q, Lb, inertia, dt)
+
+
 def lab_angular_velocity(q: np.ndarray, L_body: np.ndarray, inertia: np.ndarray) -> np.ndarray:
     """omega_lab = R(q) (L_b / I)."""
     from vwsim.geometry.rotation import quat_to_matrix

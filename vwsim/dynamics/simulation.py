@@ -34,10 +34,11 @@ import numpy as np
 from vwsim._numba import jit
 from vwsim.config import Case
 from vwsim.dynamics.integrators import (body_angular_momentum, closing_kick, kick_open, lab_angular_velocity,
-                                        particle_close, particle_open, rotational_kinetic_energy,
-                                        vertex_open)
+                                        paper_eq12_rotation, particle_close, particle_open,
+                                        rotational_kinetic_energy, vertex_open)
 from vwsim.errors import CheckpointError, UnstableSimulationError
 from vwsim.geometry.build import cached_mesh_query
+from vwsim.geometry.coverage import COVERAGE_EDGES, coverage, is_engulfed, particle_vertex_areas
 from vwsim.geometry.flips import flip_topology
 from vwsim.geometry.mc_flips import adhesion_flip_terms, mc_flip_topology
 from vwsim.geometry.quality import mesh_quality
@@ -150,6 +151,8 @@ class Simulation:
                                                                     self.cutoff)
                                           if adh.scheme == "vertex_to_surface" else None)
         self.particle_area = area_p
+        self.particle_vertex_areas = particle_vertex_areas(self.particle_body, self.particle_faces)
+        self.coverage_distance = COVERAGE_EDGES * self.mean_edge0
 
         self.kT = case.thermal.kT
         self.rng = np.random.default_rng(case.run.seed)
@@ -255,7 +258,10 @@ class Simulation:
         par = self.case.particle
         h = 0.5 * self.dt
         inv_m, inv_mp = 1.0 / self.m, 1.0 / self.mp
-        translates, rotates = par.translates, par.rotates
+        translates = par.translates
+        # the paper's literal Eq. 12 replaces the Newtonian rotation (particle_open/close) by its own update
+        eq12 = par.rotates and par.rotation == "paper_eq12"
+        rotates = par.rotates and not eq12
         flip_every = self.case.membrane.flip_every
         max_v2 = (MAX_STEP_FRACTION * self.mean_edge0 / self.dt) ** 2
         x, v = self.x, self.v
@@ -275,6 +281,8 @@ class Simulation:
         # the runaway guard's max |v|^2 comes from the pass that wrote v (no pass of its own)
         v_max2 = vertex_open(x, v, self.forces, inv_m, h, self.decay_v, self.sigma_v, noise, speed_work)
         for k in range(n_steps):
+            if eq12:
+                paper_eq12_rotation(self.q, self.Lb, self.torque_p, self.inertia, self.gamma_rot, self.dt)
             particle_open(self.c, self.vc, self.force_p, inv_mp, self.q, self.Lb, self.torque_p, self.inertia, h,
                           self.decay_p, self.sigma_p, noise_p, self.decay_r, self.sigma_r, noise_r, translates,
                           rotates)
@@ -340,6 +348,7 @@ class Simulation:
         q0_inv = self.q_initial * np.array([1.0, -1.0, -1.0, -1.0])
         angle, azimuth, polar = euler_vector_angles(quat_mul(self.q, q0_inv))
         kinetic = self.kinetic_energy()
+        cov = coverage(self.particle_lab_vertices(), self.particle_vertex_areas, self.x, self.coverage_distance)
         row = {
             "step": self.step_count, "time": self.time, "wrapping_fraction": self.chi,
             "energy_bending": e.bending, "energy_adhesion": self.e_adh, "energy_area": e.area,
@@ -357,6 +366,7 @@ class Simulation:
             "max_local_area_change": quality.max_area_change, "inverted_faces": quality.n_inverted,
             "max_dihedral_deg": self.max_dihedral_deg(),
             "edge_flips": self._flips_since_log,
+            "coverage": cov, "engulfed": int(is_engulfed(cov)),
         }
         self._flips_since_log = 0
         if finite_only:
