@@ -123,6 +123,8 @@ class MembraneConfig:
     k_tether: float = 10.0
     tether_min: float = 0.6
     tether_max: float = 1.4
+    refine_radius: float = 0.0  # refine the vesicle within this distance of the particle's centre (0: off)
+    refine_levels: int = 1
 
 
 @dataclass(frozen=True)
@@ -423,6 +425,8 @@ def _parse_membrane(sec: dict) -> MembraneConfig:
         k_local_area=_number("membrane.k_local_area", sec.get("k_local_area", d.k_local_area), ge=0),
         k_tether=_number("membrane.k_tether", sec.get("k_tether", d.k_tether), ge=0),
         tether_min=tmin, tether_max=tmax,
+        refine_radius=_number("membrane.refine_radius", sec.get("refine_radius", d.refine_radius), ge=0),
+        refine_levels=_integer("membrane.refine_levels", sec.get("refine_levels", d.refine_levels), ge=1),
     )
 
 

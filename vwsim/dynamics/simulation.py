@@ -171,7 +171,8 @@ class Simulation:
         """A fresh simulation from the case's built meshes (vwsim.geometry.build.CaseMeshes)."""
         return cls(case, meshes.vesicle_vertices, meshes.vesicle_faces, meshes.particle_body_vertices,
                    meshes.particle_faces, meshes.mass.principal_moments, meshes.mass.mass,
-                   meshes.center, meshes.quaternion, volume_target=meshes.volume_target)
+                   meshes.center, meshes.quaternion, volume_target=meshes.volume_target,
+                   reference_areas=meshes.reference_areas)
 
     def checkpoint_state(self) -> tuple[dict, dict]:
         """Everything needed to continue bit for bit: (arrays, attrs) for vwsim.io.checkpoint."""

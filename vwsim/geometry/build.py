@@ -137,6 +137,7 @@ class CaseMeshes:
     quaternion: np.ndarray
     relaxed: bool
     volume_target: float | None = None  # the rest-volume target the relaxation calibrated (None: the case's)
+    reference_areas: np.ndarray | None = None  # per-vertex reference areas of a refined vesicle (None: uniform)
 
     def particle_lab_vertices(self) -> np.ndarray:
         from vwsim.geometry.rotation import quat_to_matrix
@@ -241,8 +242,26 @@ def build_case_meshes(case: Case, progress: Callable[[str], None] | None = None)
     except ValueError as exc:
         key = "particle.site" if "site" in str(exc) else "particle.orientation"
         raise ConfigError(key, str(exc)) from None
+    reference_areas = None
+    mem = case.membrane
+    if mem.refine_radius > 0:
+        V, F, reference_areas = refine_contact_zone(V, F, np.asarray(center, float), mem.refine_radius,
+                                                    mem.refine_levels, case.vesicle.area)
     return CaseMeshes(V, F, body, np.ascontiguousarray(PF), mp_body, np.asarray(center, float),
-                      np.asarray(quaternion, float), relaxed, volume_target)
+                      np.asarray(quaternion, float), relaxed, volume_target, reference_areas)
+
+
+def refine_contact_zone(V, F, center, radius: float, levels: int, area_target: float):
+    """The vesicle refined ``levels`` times within ``radius`` of the particle's centre
+    (membrane.refine_radius), with reference areas that carry the membrane's own area along:
+    each vertex's Voronoi area on the refined mesh, scaled to sum to the area target, so the
+    local area constraint starts unstressed and the refined zone keeps its finer cells."""
+    from vwsim.geometry.refine import refine_near
+    from vwsim.physics.local_area import vertex_areas
+
+    V, F = refine_near(V, F, center, radius, levels)
+    a = vertex_areas(V, F, "voronoi")
+    return np.ascontiguousarray(V), np.ascontiguousarray(F), a * (area_target / a.sum())
 
 
 def mesh_report(case: Case, m: CaseMeshes) -> str:
