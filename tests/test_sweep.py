@@ -289,7 +289,7 @@ def test_manifest_lists_every_job_with_its_parameters_and_status(tmp_path, fake_
     assert finished
     rows = read_manifest(out)
     assert list(rows[0]) == ["index", "job_id", "folder", "adhesion.u_mod", "particle.orientation", "seed",
-                             "status", "steps", "slurm_job"]
+                             "status", "steps", "slurm_job", "threads", "wall_seconds"]
     jobs = load_sweep(grid).jobs
     assert [r["folder"] for r in rows] == [j.folder for j in jobs]
     assert [r["job_id"] for r in rows] == [j.job_id for j in jobs]
@@ -974,3 +974,40 @@ def test_jobs_are_signalled_when_the_sweep_dies_hard(tmp_path):
     while not mark.exists() and time.time() < deadline:
         time.sleep(0.05)
     assert mark.read_text() == "term"
+
+
+def test_job_threads_share_the_cores_among_the_jobs_that_run_together():
+    from vwsim.sweep import job_threads
+
+    # 2 cores, 2 workers: one thread each while two run; the last job alone gets both
+    assert job_threads(2, 2, running=0, queued=5) == 1
+    assert job_threads(2, 2, running=1, queued=0) == 1
+    assert job_threads(2, 2, running=0, queued=0) == 2
+    # 8 cores, 3 workers, two jobs left: 4 each; a lone job on 16 cores with --jobs 1: all 16
+    assert job_threads(8, 3, running=1, queued=0) == 4
+    assert job_threads(16, 1, running=0, queued=9) == 16
+    assert job_threads(1, 4, running=3, queued=2) == 1
+
+
+def test_the_manifest_records_threads_and_wall_time(tmp_path, fake_run, monkeypatch):
+    import vwsim.sweep as sweep_module
+
+    monkeypatch.setattr(sweep_module, "available_cores", lambda: 4)
+    grid = write_grid(tmp_path, """
+        [grid]
+        "adhesion.u_mod" = [2.0, 4.0]
+    """)
+    out = tmp_path / "out"
+    finished, runs = run_fake(grid, out, fake_run, workers=1)
+    assert finished
+    rows = read_manifest(out)
+    assert [r["threads"] for r in rows] == ["4", "4"]  # one job at a time: all four cores each
+    for r in rows:
+        call = json.loads((out / r["folder"] / "calls.txt").read_text())
+        assert call["threads"] == "4"
+    # wall time from summary.json where the run wrote one (the stub does not)
+    summary = json.loads((out / rows[0]["folder"] / "summary.json").read_text())
+    summary["wall_seconds"] = 12.34
+    (out / rows[0]["folder"] / "summary.json").write_text(json.dumps(summary))
+    write_manifest(load_sweep(grid), out, runs)
+    assert [r["wall_seconds"] for r in read_manifest(out)] == ["12.3", ""]

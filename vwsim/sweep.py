@@ -369,6 +369,7 @@ class JobRun:
     steps: int | None
     action: str
     slurm_job: str = ""
+    threads: int | None = None  # numba threads of the local process that ran it last
     message: str = ""
 
     @property
@@ -504,11 +505,16 @@ def write_manifest(sweep: Sweep, outdir: Path, runs: list[JobRun]) -> Path:
     tmp = path.with_suffix(".csv.tmp")
     with open(tmp, "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["index", "job_id", "folder", *sweep.varied, "seed", "status", "steps", "slurm_job"])
+        writer.writerow(["index", "job_id", "folder", *sweep.varied, "seed", "status", "steps", "slurm_job",
+                         "threads", "wall_seconds"])
         for r in runs:
             values = [v if isinstance(v, str) else json.dumps(v) for v in (r.job.params[k] for k in sweep.varied)]
+            summary = (_read_summary(r.path) or {}) if r.status not in ("pending", "running") else {}
+            threads = r.threads if r.threads is not None else summary.get("threads", "")
+            wall = summary.get("wall_seconds", "")
             writer.writerow([r.job.index, r.job.job_id, r.path.name, *values, r.job.seed, r.status,
-                             "" if r.steps is None else r.steps, r.slurm_job])
+                             "" if r.steps is None else r.steps, r.slurm_job, threads,
+                             f"{wall:.1f}" if isinstance(wall, (int, float)) else ""])
     os.replace(tmp, path)
     return path
 
@@ -543,11 +549,23 @@ def run_command(job_dir: Path) -> list[str]:
             "--resume", "--quiet"]
 
 
-def job_environment() -> dict[str, str]:
-    """The environment of a local job: one numba thread (and one BLAS thread) per job process."""
+def job_environment(threads: int = 1) -> dict[str, str]:
+    """The environment of a local job: ``threads`` numba threads (and one BLAS thread)."""
     env = dict(os.environ)
-    env.update(NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    env.update(NUMBA_NUM_THREADS=str(threads), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
     return env
+
+
+def available_cores() -> int:
+    """The cores this process may run on (a Slurm or taskset allocation), not the machine's."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def job_threads(cores: int, workers: int, running: int, queued: int) -> int:
+    """Threads for a job starting now: the cores shared among the jobs that will run beside it
+    (those running, this one and those still queued, at most ``workers``), at least one. The
+    kernels split their work into fixed chunks, so the thread count never changes a result."""
+    return max(1, cores // max(1, min(workers, running + 1 + queued)))
 
 
 class _StopSignals:
@@ -621,15 +639,17 @@ def run_local(runs: list[JobRun], workers: int, *, on_finish: Callable[[JobRun, 
     """
     queue = deque(r for r in runs if r.action in ("new", "resume"))
     total, done = len(queue), 0
+    cores = available_cores()
     running: dict[subprocess.Popen, JobRun] = {}
     forwarded = False
     with _StopSignals() as stop:
         while running or (queue and not stop.requested):
             while queue and len(running) < workers and not stop.requested:
                 run = queue.popleft()
+                run.threads = job_threads(cores, workers, len(running), len(queue))
                 with open(run.path / "run.log", "ab") as log:
                     proc = subprocess.Popen(command(run.path), stdout=log, stderr=subprocess.STDOUT,
-                                            stdin=subprocess.DEVNULL, env=job_environment(),
+                                            stdin=subprocess.DEVNULL, env=job_environment(run.threads),
                                             start_new_session=True, preexec_fn=_die_with_parent)
                 running[proc] = run
                 run.status = "running"
