@@ -268,26 +268,32 @@ def test_fused_kernel_is_the_sum_of_the_terms_and_its_gradient(name):
 
 
 def test_fused_kernel_gives_the_same_bits_on_one_and_two_threads():
-    """The chunks are fixed, not one per thread: the thread count cannot change a result."""
+    """The chunks are fixed, not one per thread: the thread count cannot change a result.
+    Always 1 against 2 (tests/conftest.py gives numba a pool of two even on one core)."""
     import numba
 
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip(f"numba's pool has {numba.config.NUMBA_NUM_THREADS} thread "
+                    "(NUMBA_NUM_THREADS set below 2 before the session): no 2 to compare with 1")
     x, f = jittered_icosphere(seed=11)
     topo = build_topology(f, len(x))
     p = all_terms(x, f, seed=2)
     before = numba.get_num_threads()
     out = []
     try:
-        for n in sorted({1, numba.config.NUMBA_NUM_THREADS}):
+        for n in (1, 2):
             numba.set_num_threads(n)
+            assert numba.get_num_threads() == n
             forces = np.full_like(x, 0.25)  # added into, as the run does
             total, energies, _ = run_loop_call(x, topo, forces=forces, **p)
             out.append((total, energies, forces))
     finally:
         numba.set_num_threads(before)
-    for total, energies, forces in out[1:]:
-        assert total == out[0][0]
-        assert np.array_equal(energies, out[0][1])
-        assert np.array_equal(forces, out[0][2])
+    assert len(out) == 2
+    (total1, energies1, forces1), (total2, energies2, forces2) = out
+    assert total2 == total1
+    assert np.array_equal(energies2, energies1)
+    assert np.array_equal(forces2, forces1)
 
 
 def test_renumbering_the_mesh_changes_nothing_but_round_off():

@@ -294,15 +294,19 @@ def test_a_resumed_run_drops_the_old_summary_while_it_runs(tmp_path):
 
 def test_one_thread_and_two_give_the_same_run(tmp_path):
     """The parallel kernels cut their work into fixed chunks, so run.threads changes the
-    speed only: the observables agree to the last digit."""
+    speed only: the observables agree to the last digit. Always 1 against 2 (tests/conftest.py
+    gives numba a pool of two even on one core)."""
     import numba
 
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip(f"numba's pool has {numba.config.NUMBA_NUM_THREADS} thread "
+                    "(NUMBA_NUM_THREADS set below 2 before the session): no 2 to compare with 1")
     out = {}
     for n in (1, 2):
         path = write_case(tmp_path, steps=120, name=f"t{n}.toml")
         path.write_text(path.read_text().replace("seed = 7", f"seed = 7\nthreads = {n}"))
         res = run_case(path, tmp_path / f"t{n}")
-        assert res.summary["threads"] == min(n, numba.config.NUMBA_NUM_THREADS)
+        assert res.summary["threads"] == n
         out[n] = (tmp_path / f"t{n}" / "observables.csv").read_text()
     assert out[1] == out[2]
 
