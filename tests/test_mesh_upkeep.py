@@ -147,13 +147,63 @@ def test_weighted_area_forces_match_finite_differences(area):
     assert fd_check(ef, v) < 1e-6
 
 
+def _area_gradient(v, faces):
+    """d(total area)/d(vertices), written out independently of vwsim: a face's area
+    |N| / 2 (N = (p1 - p0) x (p2 - p0)) moves with corner k as n x e_k / 2, e_k the edge
+    opposite k, taken counter-clockwise (e_0 = p2 - p1)."""
+    grad = np.zeros_like(v)
+    p = v[faces]
+    normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    n = normal / np.linalg.norm(normal, axis=1)[:, None]
+    for k in range(3):
+        edge = p[:, (k + 2) % 3] - p[:, (k + 1) % 3]
+        np.add.at(grad, faces[:, k], 0.5 * np.cross(n, edge))
+    return grad
+
+
+def _total_area(v, faces):
+    p = v[faces]
+    return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
+
+
 def test_local_area_strain_under_tension():
-    """A tension sigma on a vertex area (E = -sigma A_i) is balanced at eps = sigma / (2 k)."""
+    """A tension sigma on the membrane (E = -sigma A) is balanced by the real local-area
+    term at eps = sigma / (2 k_loc) (K_A = 2 k_loc, the module docstring): the minimum of
+    E_loc(lam x) - sigma A(lam x) over a uniform scale lam, and the force balance there,
+    vertex by vertex, with the tension's force from an area gradient written out here."""
+    from scipy.optimize import brentq, minimize_scalar
+
     k_loc, sigma = 50.0, 2.0
-    a0 = 1.0
-    eps = np.linspace(0.0, 0.05, 501)
-    total = k_loc * (a0 * eps) ** 2 / a0 - sigma * a0 * (1 + eps)
-    assert eps[np.argmin(total)] == pytest.approx(sigma / (2 * k_loc), abs=1e-4)
+    x, topo = jittered_sphere(2, 0.1, seed=4)
+    faces = topo.faces
+    ref = vertex_areas(x, faces)  # unstrained at lam = 1, an irregular reference
+    assert ref.max() / ref.min() > 1.3
+    a0 = _total_area(x, faces)
+    assert a0 == pytest.approx(ref.sum(), rel=1e-12)
+    expected = sigma / (2 * k_loc)  # 2 %
+
+    def energy(lam):
+        e_loc, _ = local_area_energy_forces(lam * x, faces, k_loc, ref)
+        return e_loc - sigma * _total_area(lam * x, faces)
+
+    best = minimize_scalar(energy, bracket=(1.0, 1.02), tol=1e-10)
+    assert best.x ** 2 - 1 == pytest.approx(expected, rel=1e-6)
+
+    def radial_force(lam):  # -dE/dlam = sum_i F_i . x_i
+        _, f_loc = local_area_energy_forces(lam * x, faces, k_loc, ref)
+        return np.sum((f_loc + sigma * _area_gradient(lam * x, faces)) * x)
+
+    assert radial_force(1.0) > 0 and radial_force(1.05) < 0  # pulled out, then pushed back
+    lam = brentq(radial_force, 1.0, 1.05, xtol=1e-14)
+    assert lam ** 2 - 1 == pytest.approx(expected, rel=1e-9)
+    # at that scale every vertex is in balance: the local-area force cancels the tension's
+    y = np.sqrt(1 + expected) * x
+    _, f_loc = local_area_energy_forces(y, faces, k_loc, ref)
+    f_tension = sigma * _area_gradient(y, faces)
+    assert np.abs(f_tension).max() > 1e-3
+    np.testing.assert_allclose(f_loc, -f_tension, rtol=0, atol=1e-10 * np.abs(f_tension).max())
+    strain = vertex_areas(y, faces) / ref - 1
+    np.testing.assert_allclose(strain, expected, rtol=1e-10)
 
 
 def test_uniform_reference_sums_to_target():
