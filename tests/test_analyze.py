@@ -141,6 +141,30 @@ def test_row_matches_summary_and_observables(tmp_path):
         assert np.interp(row[key], t[i - 1:i + 1], chi[i - 1:i + 1]) == pytest.approx(level)
 
 
+def test_table_crossing_times_by_hand(tmp_path):
+    """t_chi50 and t_chi90 in the table, on a series that crosses both levels (and dips back
+    below 0.5 before it reaches 0.9): the first crossing, linearly interpolated between the
+    two log rows around it, worked out here by hand."""
+    make_run(tmp_path / "a", chi_end=0.97)
+    cols = observables(0.97, n=7)  # log rows at t = 0, 0.1, ..., 0.6 (step 100 x dt 0.001)
+    chi = np.array([0.0, 0.2, 0.4, 0.7, 0.45, 0.92, 0.97])
+    cols["wrapping_fraction"] = chi
+    write_observables(tmp_path / "a" / "observables.csv", cols)
+    np.testing.assert_allclose(cols["time"], [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6], rtol=0, atol=1e-15)
+    # 0.5 is first reached between t = 0.2 (chi 0.4) and t = 0.3 (chi 0.7):
+    #   t50 = 0.2 + (0.5 - 0.4) / (0.7 - 0.4) * 0.1 = 0.2 + 0.1 / 3 = 0.23333...
+    # 0.9 between t = 0.4 (chi 0.45) and t = 0.5 (chi 0.92):
+    #   t90 = 0.4 + (0.9 - 0.45) / (0.92 - 0.45) * 0.1 = 0.4 + 0.045 / 0.47 = 0.495744680851...
+    t50, t90 = 0.2 + 0.1 / 3, 0.4 + 0.045 / 0.47
+    assert t50 == pytest.approx(0.233333333333, abs=1e-12) and t90 == pytest.approx(0.495744680851, abs=1e-12)
+    row = summarize_runs([tmp_path / "a"])[0]
+    assert row["t_chi50 [tau]"] == pytest.approx(t50, rel=1e-12)
+    assert row["t_chi90 [tau]"] == pytest.approx(t90, rel=1e-12)
+    shown = json.loads(invoke(tmp_path / "a", "--format", "json").stdout)[0]
+    assert shown["t_chi50 [tau]"] == pytest.approx(t50, rel=1e-12)
+    assert shown["t_chi90 [tau]"] == pytest.approx(t90, rel=1e-12)
+
+
 def test_crossing_time_and_states():
     t = np.array([0.0, 1.0, 2.0, 3.0])
     assert crossing_time(t, np.array([0.0, 0.2, 0.6, 1.0]), 0.5) == pytest.approx(1.75)
@@ -368,7 +392,12 @@ def test_real_sweep(tmp_path):
         assert row["reduced_volume"] == summary["final"]["reduced_volume"]
         assert row["E_bend_norm"] == pytest.approx(summary["final"]["energy_bending"] / (8 * math.pi * 0.01))
         assert row["steps/s"] == summary["steps_per_second"]
-        t50 = crossing_time(obs["time"], obs["wrapping_fraction"], 0.5)
-        assert row["t_chi50 [tau]"] == t50
+        t, chi = obs["time"], obs["wrapping_fraction"]
+        if chi.max() < 0.5:  # these short runs stay below 0.5 (the crossing: test_table_crossing_times_by_hand)
+            assert row["t_chi50 [tau]"] is None
+        else:
+            i = int(np.argmax(chi >= 0.5))
+            assert t[i - 1] < row["t_chi50 [tau]"] <= t[i]
+            assert np.interp(row["t_chi50 [tau]"], t[i - 1:i + 1], chi[i - 1:i + 1]) == pytest.approx(0.5)
     for name in PLOTS + tuple(f"snapshot_{r['run']}.png" for r in rows):
         assert (tmp_path / "figs" / name).stat().st_size > 20_000, name
