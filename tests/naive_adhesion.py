@@ -198,3 +198,73 @@ def energy_vertex_to_vertex(x, faces, particle_vertices, particle_faces, U, rho,
 def energy_analytic_sphere(x, faces, centre, radius, U, rho, r_switch, r_cut, area="voronoi", edges=None):
     d = np.linalg.norm(x - centre, axis=1) - radius
     return _energy(d, x, faces, area, edges, U, rho, r_switch, r_cut)
+
+
+def _mesh_edges(faces):
+    """The undirected edges of a triangle mesh, each once, as (E, 2) with i < j."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    return np.unique(np.sort(e, axis=1), axis=0)
+
+
+def segment_segment_distances(p1, q1, p2, q2):
+    """Distance between segment p1-q1 and each segment p2[k]-q2[k] (Ericson, Real-Time
+    Collision Detection 5.1.9: the closest parameters s on the first, t on the others,
+    clamped to [0, 1]; parallel pairs take s = 0, and the endpoint distances cover them)."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a = d1 @ d1
+    e = np.einsum("ij,ij->i", d2, d2)
+    f = np.einsum("ij,ij->i", d2, r)
+    c = r @ d1
+    b = d2 @ d1
+    denom = a * e - b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(denom > 1e-14 * a * e, np.clip((b * f - c * e) / denom, 0.0, 1.0), 0.0)
+        t = (b * s + f) / e
+    low, high = t < 0.0, t > 1.0
+    s = np.where(low, np.clip(-c / a, 0.0, 1.0), np.where(high, np.clip((b - c) / a, 0.0, 1.0), s))
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(p1 + s[:, None] * d1 - (p2 + t[:, None] * d2), axis=1)
+
+
+def mesh_distance(v1, f1, v2, f2):
+    """The shortest distance between two disjoint triangle meshes, by brute force over
+    every pair: each vertex of either mesh to every triangle of the other (closest_points:
+    plane projections and clamped edge projections), and every edge of one against every
+    edge of the other. Between two disjoint triangles the closest pair is one of these, so
+    this is the distance when the meshes do not intersect (check meshes_intersect first)."""
+    best = min(closest_points(v1, v2, f2)[0].min(), closest_points(v2, v1, f1)[0].min())
+    e2 = _mesh_edges(f2)
+    p2, q2 = v2[e2[:, 0]], v2[e2[:, 1]]
+    for i, j in _mesh_edges(f1):
+        best = min(best, segment_segment_distances(v1[i], v1[j], p2, q2).min())
+    return float(best)
+
+
+def _segments_cross_triangles(v1, f1, v2, f2):
+    """Whether an edge of mesh 1 passes through a triangle of mesh 2 (Moeller-Trumbore,
+    every edge against every triangle; touching at the boundary counts)."""
+    a, b, c = v2[f2[:, 0]], v2[f2[:, 1]], v2[f2[:, 2]]
+    e1, e2 = b - a, c - a
+    for i, j in _mesh_edges(f1):
+        o, d = v1[i], v1[j] - v1[i]
+        h = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, h)
+        ok = np.abs(det) > 1e-300
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / det
+            s = o - a
+            u = inv * np.einsum("ij,ij->i", s, h)
+            q = np.cross(s, e1)
+            v = inv * (q @ d)
+            t = inv * np.einsum("ij,ij->i", e2, q)
+            hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= 0) & (t <= 1)
+        if np.any(hit):
+            return True
+    return False
+
+
+def meshes_intersect(v1, f1, v2, f2):
+    """Whether two closed triangle meshes overlap: an edge of either crosses a triangle of
+    the other, or one lies wholly inside the other (a vertex's winding number)."""
+    return bool(_segments_cross_triangles(v1, f1, v2, f2) or _segments_cross_triangles(v2, f2, v1, f1)
+                or winding_numbers(v1[:1], v2, f2)[0] > 0.5 or winding_numbers(v2[:1], v1, f1)[0] > 0.5)

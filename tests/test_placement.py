@@ -4,11 +4,13 @@ from functools import lru_cache
 
 import numpy as np
 import pytest
+import trimesh
 
+import naive_adhesion as naive
 from vwsim.geometry.mass import mass_properties
 from vwsim.geometry.particle import build_particle
 from vwsim.geometry.placement import (BODY_DIRECTIONS, orientation_names, orientation_quaternion, place_particle,
-                                      rotation_matrix, site_frame, surface_distance)
+                                      rotation_matrix, site_frame)
 from vwsim.geometry.vesicle import build_vesicle
 
 
@@ -85,15 +87,18 @@ def test_gap_and_direction(shape, orientation, ves, site, gap):
     center, q = place_particle(V, F, PV, PF, site, gap, orientation, shape=shape)
     assert q.shape == (4,) and np.linalg.norm(q) == pytest.approx(1.0)
     X = lab(center, q, PV)
-    d = surface_distance(X, PF, V, F)
     point, normal, tangent = site_frame(V, F, site)
+    # the gap against brute force over every vertex-triangle and edge-edge pair
+    # (tests/naive_adhesion.py), which shares no code with place_particle
     if gap > 0:
-        assert d == pytest.approx(gap, rel=1e-6)
+        assert not naive.meshes_intersect(X, PF, V, F)
+        assert naive.mesh_distance(X, PF, V, F) == pytest.approx(gap, rel=1e-6)
     else:
-        assert d < 1e-9
+        assert naive.mesh_distance(X, PF, V, F) < 1e-9
         # touching, not overlapping: a step out opens a gap, a step in overlaps
-        assert surface_distance(X + 1e-4 * normal, PF, V, F) > 0.5e-4
-        assert surface_distance(X - 1e-4 * normal, PF, V, F) == 0.0
+        out = X + 1e-4 * normal
+        assert not naive.meshes_intersect(out, PF, V, F) and naive.mesh_distance(out, PF, V, F) > 0.5e-4
+        assert naive.meshes_intersect(X - 1e-4 * normal, PF, V, F)
     R = rotation_matrix(q)
     toward, along = BODY_DIRECTIONS[shape][orientation]
     assert np.allclose(R @ unit(toward), -normal, atol=1e-9)
@@ -103,6 +108,26 @@ def test_gap_and_direction(shape, orientation, ves, site, gap):
     offset = center - point
     assert np.allclose(offset, np.dot(offset, normal) * normal, atol=1e-9)
     assert np.dot(offset, normal) > 0
+
+
+def test_brute_force_mesh_distance_reference():
+    """The reference itself: two unit cubes, edge to crossed edge, where the closest pair
+    is two edges (no vertex comes within 0.5 of the other cube), and face to face."""
+    a = trimesh.creation.box(extents=(1, 1, 1))
+    b = trimesh.creation.box(extents=(1, 1, 1))
+    a.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 4, [0, 0, 1]))  # edge along z at x = 1/sqrt2
+    b.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 4, [0, 1, 0]))  # edge along y at x = -1/sqrt2
+    for gap in (0.01, 0.3):
+        shifted = b.vertices + [math.sqrt(2) + gap, 0, 0]
+        assert not naive.meshes_intersect(a.vertices, a.faces, shifted, b.faces)
+        assert naive.mesh_distance(a.vertices, a.faces, shifted, b.faces) == pytest.approx(gap, rel=1e-12)
+        vertex_only = min(naive.closest_points(a.vertices, shifted, b.faces)[0].min(),
+                          naive.closest_points(shifted, a.vertices, a.faces)[0].min())
+        assert vertex_only > gap + 0.1  # the edge-edge pairs are what found it
+    assert naive.meshes_intersect(a.vertices, a.faces, b.vertices + [math.sqrt(2) - 0.01, 0, 0], b.faces)
+    c = trimesh.creation.box(extents=(1, 1, 1))
+    assert naive.mesh_distance(c.vertices, c.faces, c.vertices + [1.25, 0.3, -0.2], c.faces) == pytest.approx(0.25)
+    assert naive.meshes_intersect(c.vertices, c.faces, 0.2 * c.vertices, c.faces)  # one inside the other
 
 
 def test_rod_axes():
@@ -122,7 +147,7 @@ def test_explicit_quaternion():
     q0 = np.array([2.0, 0.3, -0.4, 0.1])
     center, q = place_particle(V, F, PV, PF, "north_pole", 0.02, "corner", quaternion=q0, shape="cube")
     assert np.allclose(q, q0 / np.linalg.norm(q0))
-    assert surface_distance(lab(center, q, PV), PF, V, F) == pytest.approx(0.02, rel=1e-6)
+    assert naive.mesh_distance(lab(center, q, PV), PF, V, F) == pytest.approx(0.02, rel=1e-6)
 
 
 def test_principal_body_frame():
@@ -133,7 +158,8 @@ def test_principal_body_frame():
     body = (PV - mp.center_of_mass) @ mp.principal_axes
     center, q = place_particle(V, F, body, PF, "waist", 0.03, "concave", shape="bowl", body_frame=mp.principal_axes)
     X = lab(center, q, body)
-    assert surface_distance(X, PF, V, F) == pytest.approx(0.03, rel=1e-6)
+    assert not naive.meshes_intersect(X, PF, V, F)
+    assert naive.mesh_distance(X, PF, V, F) == pytest.approx(0.03, rel=1e-6)
     _, normal, _ = site_frame(V, F, "waist")
     concave_axis = mp.principal_axes.T @ np.array([0, 0, -1.0])  # built -z in the principal frame
     assert np.allclose(rotation_matrix(q) @ concave_axis, -normal, atol=1e-9)
