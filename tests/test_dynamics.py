@@ -193,7 +193,7 @@ def test_undamped_mesh_contact_energy_error_is_small():
     assert errs[1] < 1e-3 * abs(sim.e_adh)
 
 
-@pytest.mark.xfail(strict=True, reason=(
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
     "vertex_to_surface: inside the faceted particle the signed distance is min over face planes, "
     "whose gradient jumps where the closest face changes (the bisector planes meet the surface at "
     "every edge), so a penetrating vertex feels a discontinuous force and the energy error "
