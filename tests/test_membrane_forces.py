@@ -378,7 +378,8 @@ def test_sphere_bending_energy_converges_to_8_pi_kappa():
         x, f = icosphere(sub)
         errors.append(abs(bending(x, f) / (8 * math.pi * KAPPA_B) - 1.0))
     assert errors[0] > errors[1] > errors[2]
-    assert errors[2] < 0.005
+    # docs/validation.md: 2,562 vertices give E / 8 pi kappa_b = 1.000476, "0.05%"
+    assert errors[2] < 0.0005
 
 
 def test_sphere_bending_energy_is_independent_of_radius():
