@@ -27,6 +27,33 @@ def _load():
 
 ar = _load()
 
+# Literature: Seifert, Berndl & Lipowsky, Phys. Rev. A 44, 1182 (1991), Fig. 8 (C0 = 0), as
+# digitised in cselab/corpuscles, example/min/data/1991_Seifert_et_al_PhysRevA/fig8_a.dat
+# (prolate) and fig8_b.dat (oblate): (v, E / 8 pi kappa) of the two digitised points either
+# side of the nominal v, linearly interpolated by hand:
+#   prolate, v = 0.70: (0.71260, 1.60842) and (0.68873, 1.67970):
+#     1.60842 + (0.71260 - 0.70) / (0.71260 - 0.68873) * (1.67970 - 1.60842) = 1.6460
+#   oblate, v = 0.65: (0.67936, 1.75665) and (0.63891, 1.85801):
+#     1.75665 + (0.67936 - 0.65) / (0.67936 - 0.63891) * (1.85801 - 1.75665) = 1.8302
+SEIFERT_1991_PROLATE_V070 = 1.646
+SEIFERT_1991_OBLATE_V065 = 1.830
+# Reading points off a printed figure: the curves fall about 3 in E per unit v there, so a
+# reading error of 1e-3 in v alone is 0.003 in E (0.2 %); 0.3 % allows that and the width of
+# the printed line.
+LITERATURE_REL = 3e-3
+# Regression pins: this script's own earlier outputs (docs/validation.md), held to 2e-6 so a
+# change to the minimiser or its quadrature shows; they are not independent of the script.
+PIN_PROLATE_V070 = 1.643270
+PIN_OBLATE_V065 = 1.826233
+
+
+def test_literature_values_are_the_digitised_points_interpolated():
+    """The two literature numbers are what the interpolation written out above gives."""
+    prolate = 1.60842 + (0.71260 - 0.70) / (0.71260 - 0.68873) * (1.67970 - 1.60842)
+    oblate = 1.75665 + (0.67936 - 0.65) / (0.67936 - 0.63891) * (1.85801 - 1.75665)
+    assert round(prolate, 3) == SEIFERT_1991_PROLATE_V070
+    assert round(oblate, 3) == SEIFERT_1991_OBLATE_V065
+
 
 def test_sphere_energy_is_one():
     model = ar.Model(ar.modes_for(8, False))
@@ -88,7 +115,8 @@ def test_prolate_minimum_below_spheroid_and_converged():
     # the spheroid of the same v is an admissible shape: the minimum must lie below it
     assert r16.energy < e_spheroid - 0.2                   # 1.6433 vs 1.9121
     assert r16.energy == pytest.approx(r8.energy, abs=1e-7)
-    assert r16.energy == pytest.approx(1.643270, abs=2e-6)  # docs/validation.md
+    assert r16.energy == pytest.approx(PIN_PROLATE_V070, abs=2e-6)  # regression pin
+    assert r16.energy == pytest.approx(SEIFERT_1991_PROLATE_V070, rel=LITERATURE_REL)  # independent
 
 
 def test_prolate_returns_to_up_down_symmetry_from_an_asymmetric_start():
@@ -101,7 +129,7 @@ def test_prolate_returns_to_up_down_symmetry_from_an_asymmetric_start():
     r = ar.minimise(0.7, 12, False, a0=(model.modes, a))
     assert r.success
     assert np.abs(r.coeffs[odd]).max() < 1e-6
-    assert r.energy == pytest.approx(1.643270, abs=2e-6)
+    assert r.energy == pytest.approx(PIN_PROLATE_V070, abs=2e-6)  # regression pin
 
 
 def test_oblate_branch_is_a_discocyte():
@@ -111,7 +139,8 @@ def test_oblate_branch_is_a_discocyte():
     assert r8.success and r8.x_positive and r8.pole_gap > 0.05
     assert r8.v == pytest.approx(v, abs=1e-9)
     assert r8.energy == pytest.approx(r4.energy, abs=1e-7)
-    assert r8.energy == pytest.approx(1.826233, abs=2e-6)   # docs/validation.md
+    assert r8.energy == pytest.approx(PIN_OBLATE_V065, abs=2e-6)  # regression pin
+    assert r8.energy == pytest.approx(SEIFERT_1991_OBLATE_V065, rel=LITERATURE_REL)  # independent
     # biconcave: the tangent angle turns negative (the dimple) near the poles
     psi = np.pi * r8.model.t + r8.model.S @ r8.coeffs
     assert psi.min() < -0.2
