@@ -173,7 +173,10 @@ def test_quick_rod_outcome(tmp_path):
     chi = {u: float(r["chi_final"]) for u, r in rows.items()}
     print(f"quick rod (2562/252, {steps} steps): chi_final {chi}")
     if steps < 60000 and os.environ.get("VWSIM_VALIDATE_SMOKE"):
-        return                                   # plumbing only (a shortened smoke run)
+        # the plumbing (both jobs completed, the table read back) is checked above; the
+        # outcome is not, so this reports as a skip rather than a pass
+        pytest.skip(f"VWSIM_VALIDATE_SMOKE with {steps} < 60000 steps: plumbing only, the rod's "
+                    f"chi_final {chi} is not checked against figure 6b")
     assert chi[8.0] >= 0.4, chi
     assert chi[2.0] < 0.3, chi
     assert chi[8.0] > 1.5 * chi[2.0], chi
