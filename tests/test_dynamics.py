@@ -377,6 +377,7 @@ def test_thermal_equipartition_short_run():
 
 
 @pytest.mark.validate
+@pytest.mark.timeout(7200)  # 1,000 time units
 def test_thermal_equipartition_long_run():
     """1,000 time units: each particle axis within 4% of kT and within 4 standard errors
     (measured errors 0.5-0.7%); the vertices within 3%. The vertex average is not held to its

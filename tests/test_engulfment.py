@@ -30,6 +30,11 @@ CASE = {
 }
 
 
+# 80,000 steps on 2,562 vertices in the module fixture (the first test pays for it), which is
+# longer than the suite's default per-test timeout (pyproject.toml) on a loaded machine.
+pytestmark = [pytest.mark.timeout(1800)]
+
+
 @pytest.fixture(scope="module")
 def engulfed(tmp_path_factory):
     return run_case(CASE, tmp_path_factory.mktemp("engulfment"), log=lambda line: None)

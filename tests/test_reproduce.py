@@ -152,6 +152,7 @@ def test_cli_list_and_bad_only():
 
 
 @pytest.mark.validate
+@pytest.mark.timeout(3600)  # about 5 minutes on two idle cores (docs/reproduce.md); far longer when shared
 def test_quick_rod_outcome(tmp_path):
     """Figure 6b at quick size: the side-wise rod at u_mod = 8 wraps far further than at u_mod = 2."""
     steps = int(os.environ.get("VWSIM_VALIDATE_STEPS", "60000"))

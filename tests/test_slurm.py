@@ -123,6 +123,7 @@ def diagnostics(outdir) -> str:
     return "\n".join(parts)
 
 
+@pytest.mark.timeout(1200)  # waits up to VWSIM_SLURM_TEST_TIMEOUT (480 s) for the array, then reruns
 def test_sweep_on_a_real_slurm_cluster_completes_and_a_rerun_skips_every_job(tmp_path):
     slurm_env = require_cluster()
     grid = tmp_path / "slurm_sweep.toml"

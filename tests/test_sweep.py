@@ -74,11 +74,28 @@ if u in (50, 60):
     if u == 60:
         time.sleep(0.3)
         os.kill(os.getppid(), signal.SIGTERM)
+    deadline = time.monotonic() + 120  # a test that never signals fails instead of hanging
     while not stop:
+        if time.monotonic() > deadline:
+            sys.exit("fake run: no SIGTERM within 120 s")
         time.sleep(0.01)
     finish("interrupted", 130, 7, "interrupted: 7 steps")
 finish("completed", 0, run["steps"], f"completed: {run['steps']} steps")
 '''
+
+
+def wait_until(condition, what, proc=None, timeout=60.0):
+    """Poll ``condition`` until it holds; fail the test after ``timeout`` seconds, or as soon as
+    ``proc`` (a Popen) has exited, instead of hanging."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if proc is not None and proc.poll() is not None:
+            pytest.fail(f"{what}: the process exited ({proc.returncode}) first")
+        if time.monotonic() > deadline:
+            if proc is not None:
+                proc.kill()
+            pytest.fail(f"{what}: not within {timeout:g} s")
+        time.sleep(0.01)
 
 
 def write_grid(tmp_path, body, base=TINY_BASE, name="grid.toml"):
@@ -314,11 +331,10 @@ def test_dry_run_lists_what_would_happen_and_writes_nothing(tmp_path, fake_run):
     prepare(runs)
     run_local(runs[:1], 1, on_finish=lambda *a: None, on_change=lambda: None, command=fake_run)
     proc = subprocess.Popen(fake_run(runs[1].path))
-    while not (runs[1].path / "calls.txt").exists():
-        time.sleep(0.01)
+    wait_until((runs[1].path / "calls.txt").exists, "the fake run never started", proc)
     time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
-    assert proc.wait() == 130
+    assert proc.wait(timeout=30) == 130
     (runs[3].path / "summary.json").write_text('{"status": "unstable", "steps": 3}')
     before = sorted(p.name for p in out.rglob("*"))
     res = cli(grid, "-o", out, "--dry-run", "--slurm")
@@ -485,8 +501,7 @@ def test_slurm_task_forwards_sigterm_so_the_job_checkpoints(tmp_path, fake_run):
     env["SLURM_ARRAY_TASK_ID"] = "0"
     job0 = out / load_sweep(grid).jobs[0].folder
     task = subprocess.Popen(["bash", str(test_script)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    while not (job0 / "calls.txt").exists():
-        time.sleep(0.01)
+    wait_until((job0 / "calls.txt").exists, "the Slurm task never started its run", task)
     time.sleep(0.2)
     task.send_signal(signal.SIGTERM)  # what --signal=B:TERM@120 does before the time limit
     assert task.wait(timeout=20) == 130
@@ -553,6 +568,7 @@ def test_the_example_sweep_expands():
 # real runs: `vwsim sweep --jobs 2` of tiny cases
 
 
+@pytest.mark.timeout(1200)  # three real sweeps; a cold numba cache compiles for minutes
 def test_real_local_sweep_runs_reruns_and_grows(tmp_path):
     grid = write_grid(tmp_path, '[grid]\n"adhesion.u_mod" = [2.0, 6.0]\n')
     out = tmp_path / "out"
@@ -580,6 +596,7 @@ def test_real_local_sweep_runs_reruns_and_grows(tmp_path):
     assert {r["folder"]: (out / r["folder"] / "summary.json").stat().st_mtime_ns for r in rows[:2]} == stamps
 
 
+@pytest.mark.timeout(1200)  # two real sweeps, each waited on for up to 120 s
 def test_real_sweep_killed_midway_resumes_on_the_next_run(tmp_path):
     grid = write_grid(tmp_path, '[grid]\n"adhesion.u_mod" = [2.0, 6.0]\n',
                       base=TINY_BASE.replace("run.steps = 40", "run.steps = 1000\nrun.checkpoint_every = 100"))
@@ -777,6 +794,7 @@ def reaper(tmp_path):
             os.kill(pid, signal.SIGKILL)
 
 
+@pytest.mark.timeout(1200)  # two sweeps, each waited on for up to WAIT_REAL_S
 def test_four_job_sweep_on_two_processes_completes_and_a_rerun_skips_all_four(tmp_path, reaper):
     grid = write_grid(tmp_path, FOUR_POINTS, base=real_base(steps=300, log_every=50, checkpoint_every=100))
     out = tmp_path / "out"
@@ -822,6 +840,7 @@ def test_four_job_sweep_on_two_processes_completes_and_a_rerun_skips_all_four(tm
     assert all(line.endswith("  skip (completed)") for line in table), res.stdout
 
 
+@pytest.mark.timeout(1800)  # several phases, each waited on for up to WAIT_REAL_S
 def test_four_job_sweep_killed_midway_finishes_the_rest_on_rerun(tmp_path, reaper):
     steps, log_every = 4000, 50
     grid = write_grid(tmp_path, FOUR_POINTS, base=real_base(steps, log_every, checkpoint_every=400))
@@ -848,7 +867,11 @@ def test_four_job_sweep_killed_midway_finishes_the_rest_on_rerun(tmp_path, reape
         return any(status_of(d) == "completed" for d in dirs) and partway()
 
     sweep = start_sweep(grid, out)
+    deadline = time.monotonic() + WAIT_REAL_S
     while True:
+        if time.monotonic() > deadline:
+            sweep.kill()
+            pytest.fail(f"no stable hard-kill point within {WAIT_REAL_S} s\n{job_logs(out)}")
         wait_for(sweep, hard_kill_point, "a completed job and a partway one")
         pids = freeze(sweep)  # the check again, on a state that cannot move
         if hard_kill_point():
