@@ -240,7 +240,7 @@ def mesh_distance(v1, f1, v2, f2):
     return float(best)
 
 
-def _segments_cross_triangles(v1, f1, v2, f2):
+def segments_cross_triangles(v1, f1, v2, f2):
     """Whether an edge of mesh 1 passes through a triangle of mesh 2 (Moeller-Trumbore,
     every edge against every triangle; touching at the boundary counts)."""
     a, b, c = v2[f2[:, 0]], v2[f2[:, 1]], v2[f2[:, 2]]
@@ -266,5 +266,5 @@ def _segments_cross_triangles(v1, f1, v2, f2):
 def meshes_intersect(v1, f1, v2, f2):
     """Whether two closed triangle meshes overlap: an edge of either crosses a triangle of
     the other, or one lies wholly inside the other (a vertex's winding number)."""
-    return bool(_segments_cross_triangles(v1, f1, v2, f2) or _segments_cross_triangles(v2, f2, v1, f1)
+    return bool(segments_cross_triangles(v1, f1, v2, f2) or segments_cross_triangles(v2, f2, v1, f1)
                 or winding_numbers(v1[:1], v2, f2)[0] > 0.5 or winding_numbers(v2[:1], v1, f1)[0] > 0.5)

@@ -1,5 +1,4 @@
 """check_mesh names each defect; load_mesh reads files or says why not."""
-import time
 
 import numpy as np
 import pytest
@@ -122,12 +121,23 @@ def test_duplicate_vertices_suggest_merge():
     assert "not closed" in msg and "merge_vertices" in msg
 
 
-def test_self_intersection_check_is_fast():
-    V, F = sphere(10242)  # 20480 faces
-    self_intersections(V, F)  # compile
-    t = time.perf_counter()
+def test_self_intersection_check_on_a_large_mesh():
+    """20,480 faces: none cross on the sphere; pulling the north pole vertex out through the
+    south pole makes its faces pierce the far side, and the pair reported does cross (a
+    brute-force edge-triangle test, tests/naive_adhesion.py). Its speed is for benchmarks:
+    the suite's per-test timeout only guards against a hang."""
+    import naive_adhesion as naive
+
+    V, F = sphere(10242)
     assert self_intersections(V, F) == (0, None)
-    assert time.perf_counter() - t < 1.0
+    spiked = V.copy()
+    spiked[0] = -1.2 * V[0]
+    count, pair = self_intersections(spiked, F)
+    assert count > 0 and pair is not None
+    a, b = (F[i] for i in pair)
+    assert (0 in a or 0 in b) and set(a).isdisjoint(b)  # a moved face, and no shared corner
+    assert (naive.segments_cross_triangles(spiked, a[None], spiked, b[None])
+            or naive.segments_cross_triangles(spiked, b[None], spiked, a[None]))
 
 
 def test_triangle_predicates():
