@@ -193,6 +193,7 @@ def test_undamped_mesh_contact_energy_error_is_small():
     assert errs[1] < 1e-3 * abs(sim.e_adh)
 
 
+@pytest.mark.slow  # 14,000 steps, 15 s
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
     "vertex_to_surface: inside the faceted particle the signed distance is min over face planes, "
     "whose gradient jumps where the closest face changes (the bisector planes meet the surface at "
@@ -363,6 +364,7 @@ def check_temperature(name, series, tol, within_errors=True):
     assert np.all(err < tol / 2), (name, err)
 
 
+@pytest.mark.slow  # 60 time units, 10 s
 def test_thermal_equipartition_short_run():
     """Mesh contact (the tilted rod), 55 time units after a burn-in of 5 (the starting mesh's
     relaxation heats the membrane to ~2.4 kT over the first 5). Measured standard errors (block
@@ -390,6 +392,7 @@ def test_thermal_equipartition_long_run():
     check_temperature("particle rotation", rot, 0.04)
 
 
+@pytest.mark.slow  # 26 s
 def test_edge_flips_at_finite_temperature_do_not_pump_energy():
     """A free vesicle (no adhesion) in equilibrium at kT with the default flips every 20 steps:
     a move that keeps the Boltzmann distribution changes the energy by zero on average, so the

@@ -30,9 +30,10 @@ CASE = {
 }
 
 
-# 80,000 steps on 2,562 vertices in the module fixture (the first test pays for it), which is
-# longer than the suite's default per-test timeout (pyproject.toml) on a loaded machine.
-pytestmark = [pytest.mark.timeout(1800)]
+# 80,000 steps on 2,562 vertices in the module fixture (the first test pays for it: 44 s on the
+# loaded 2-core machine), which can outlast the suite's default per-test timeout
+# (pyproject.toml) on a slower one.
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1800)]
 
 
 @pytest.fixture(scope="module")
