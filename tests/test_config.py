@@ -111,6 +111,75 @@ def test_bad_input_exits_2_with_one_line_naming_the_key(tmp_path, text, key, fra
     assert "Traceback" not in res.output
 
 
+# Every [membrane] and [units] key, each rule its parser states (vwsim/config.py): the type,
+# the bound, a non-finite value, a misspelt key; the tether cross-check both ways.
+BAD_MEMBRANE_UNITS = [
+    ("[membrane]\nflip_every = -1\n", "membrane.flip_every", "expected an integer >= 0"),
+    ("[membrane]\nflip_every = 2.5\n", "membrane.flip_every", "expected an integer"),
+    ("[membrane]\nflip_every = \"often\"\n", "membrane.flip_every", "expected an integer, got a string"),
+    ("[membrane]\nk_local_area = -1.0\n", "membrane.k_local_area", ">= 0"),
+    ("[membrane]\nk_local_area = \"stiff\"\n", "membrane.k_local_area", "expected a number, got a string"),
+    ("[membrane]\nk_local_area = inf\n", "membrane.k_local_area", "finite"),
+    ("[membrane]\nk_tether = -0.5\n", "membrane.k_tether", ">= 0"),
+    ("[membrane]\nk_tether = nan\n", "membrane.k_tether", "finite"),
+    ("[membrane]\ntether_min = 0.0\n", "membrane.tether_min", "> 0"),
+    ("[membrane]\ntether_min = 1.2\n", "membrane.tether_min", "tether_min < 1 < tether_max, got 1.2 and 1.4"),
+    ("[membrane]\ntether_min = [0.5]\n", "membrane.tether_min", "expected a number, got an array"),
+    ("[membrane]\ntether_max = -1.0\n", "membrane.tether_max", "> 0"),
+    # a tether_max below 1 is reported under tether_min's key, with both values
+    ("[membrane]\ntether_max = 0.9\n", "tether_max", "got 0.6 and 0.9"),
+    ("[membrane]\ntether_max = \"wide\"\n", "membrane.tether_max", "expected a number"),
+    ("[membrane]\nflip_evry = 5\n", "membrane.flip_evry", "did you mean 'flip_every'"),
+    ("membrane = 1\n", "membrane", "expected a table"),
+    ("[units]\nlength_um = 0\n", "units.length_um", "> 0"),
+    ("[units]\nlength_um = \"10um\"\n", "units.length_um", "expected a number, got a string"),
+    ("[units]\ntime_s = -0.05\n", "units.time_s", "> 0"),
+    ("[units]\ntime_s = inf\n", "units.time_s", "finite"),
+    ("[units]\nenergy_kBT = 0.0\n", "units.energy_kBT", "> 0"),
+    ("[units]\nenergy_kBT = [20]\n", "units.energy_kBT", "expected a number, got an array"),
+    ("[units]\nenergy_kbt = 20\n", "units.energy_kbt", "did you mean 'energy_kBT'"),
+    ("units = \"si\"\n", "units", "expected a table"),
+]
+
+# TOML booleans are not numbers (Python's bool is an int: a parser that checked isinstance(v,
+# int) alone would read true as 1)
+BOOLEANS_FOR_NUMBERS = [
+    ("[vesicle]\nkappa_b = true\n", "vesicle.kappa_b", "expected a number, got a boolean"),
+    ("[run]\ndt = true\n", "run.dt", "expected a number, got a boolean"),
+    ("[run]\nsteps = true\n", "run.steps", "expected an integer, got a boolean"),
+    ("[vesicle]\nvertices = true\n", "vesicle.vertices", "got a boolean"),
+    ("[particle]\nmass_ratio = true\n", "particle.mass_ratio", "expected a number, got a boolean"),
+    ("[particle]\nvelocity = [true, 0.0, 0.0]\n", "particle.velocity[0]", "expected a number, got a boolean"),
+    ("[adhesion]\nu_mod = true\n", "adhesion.u_mod", "expected a number, got a boolean"),
+    ("[umbrella]\nk = false\n", "umbrella.k", "expected a number, got a boolean"),
+    ("[thermal]\nkT = false\n", "thermal.kT", "expected a number, got a boolean"),
+    ("[membrane]\nflip_every = true\n", "membrane.flip_every", "expected an integer, got a boolean"),
+    ("[membrane]\nk_local_area = true\n", "membrane.k_local_area", "expected a number, got a boolean"),
+    ("[membrane]\nk_tether = false\n", "membrane.k_tether", "expected a number, got a boolean"),
+    ("[membrane]\ntether_min = false\n", "membrane.tether_min", "expected a number, got a boolean"),
+    ("[membrane]\ntether_max = true\n", "membrane.tether_max", "expected a number, got a boolean"),
+    ("[units]\nlength_um = true\n", "units.length_um", "expected a number, got a boolean"),
+    ("[units]\ntime_s = true\n", "units.time_s", "expected a number, got a boolean"),
+    ("[units]\nenergy_kBT = true\n", "units.energy_kBT", "expected a number, got a boolean"),
+]
+
+
+@pytest.mark.parametrize("text,key,fragment", BAD_MEMBRANE_UNITS + BOOLEANS_FOR_NUMBERS)
+def test_bad_membrane_units_and_boolean_input_exits_2_naming_the_key(tmp_path, text, key, fragment):
+    test_bad_input_exits_2_with_one_line_naming_the_key(tmp_path, text, key, fragment)
+
+
+def test_good_membrane_and_units_values_are_kept():
+    """The other side of the bounds: values on them, and integers written as floats, pass."""
+    case = case_from_dict({"membrane": {"flip_every": 0, "k_local_area": 0.0, "k_tether": 0, "tether_min": 0.999,
+                                        "tether_max": 1.001},
+                           "units": {"length_um": 1e-3, "time_s": 2, "energy_kBT": 0.5}})
+    m, u = case.membrane, case.units
+    assert (m.flip_every, m.k_local_area, m.k_tether, m.tether_min, m.tether_max) == (0, 0.0, 0.0, 0.999, 1.001)
+    assert (u.length_um, u.time_s, u.energy_kBT) == (1e-3, 2.0, 0.5)
+    assert case_from_dict({"membrane": {"flip_every": 40.0}}).membrane.flip_every == 40
+
+
 def test_missing_case_file_exits_2(tmp_path):
     res = CliRunner().invoke(main, ["validate", str(tmp_path / "nope.toml")])
     assert res.exit_code == 2 and "nope.toml" in res.output and "file not found" in res.output
