@@ -138,14 +138,18 @@ def _wait_for(path, timeout=120):
         time.sleep(0.05)
 
 
-def test_sigterm_checkpoints_and_resume_finishes(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_sigterm_checkpoints_and_resume_finishes(tmp_path, sig):
+    """SIGTERM (a scheduler's stop) and SIGINT (Ctrl-C) both end the run with exit 130, a
+    checkpoint and an 'interrupted' summary, and a resume finishes it."""
     case = write_case(tmp_path, steps=200000, ckpt=0)
     out = tmp_path / "out"
     proc = _spawn_run(case, out)
     _wait_for(out / "observables.csv")
     time.sleep(1.0)
-    proc.send_signal(signal.SIGTERM)
-    proc.wait(timeout=60)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err.decode(errors="replace")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted"
     step = summary["steps"]
@@ -348,3 +352,64 @@ def test_a_sweep_skips_a_job_that_stopped_at_chi(tmp_path):
     job = tmp_path / "job"
     run_case(_with_stop(write_case(tmp_path, steps=600), 0.01), job)
     assert job_state(job, 600)[2] == "skip"
+
+
+# ---------------------------------------------------------------------------
+# `vwsim run`: exit 2 for inputs it cannot use, one line, no traceback
+
+
+def _run_cli(*args):
+    return CliRunner().invoke(main, ["run", *map(str, args), "--quiet"])
+
+
+def _one_error_line(res):
+    assert res.exit_code == 2, res.output
+    assert "Traceback" not in res.output
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1, res.output
+    return lines[0]
+
+
+def test_run_of_a_missing_case_file_exits_2(tmp_path):
+    line = _one_error_line(_run_cli(tmp_path / "nope.toml", "-o", tmp_path / "out"))
+    assert "nope.toml" in line
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("content, why", [
+    (b"solid nothing\nthis is not an stl\n", "not a mesh"),
+    (b"", "empty"),
+])
+def test_run_with_a_defective_particle_mesh_exits_2(tmp_path, content, why):
+    (tmp_path / "broken.stl").write_bytes(content)
+    case = write_case(tmp_path, steps=20)
+    case.write_text(case.read_text().replace('shape = "sphere"', 'shape = "broken.stl"'))
+    line = _one_error_line(_run_cli(case, "-o", tmp_path / "out"))
+    assert "particle.shape" in line or "broken.stl" in line, line
+    assert not (tmp_path / "out" / "observables.csv").exists()
+
+
+def test_run_with_an_open_particle_mesh_exits_2(tmp_path):
+    """A mesh that loads but is no closed surface (one face of a cube removed)."""
+    import trimesh
+
+    box = trimesh.creation.box(extents=(0.3, 0.3, 0.3))
+    trimesh.Trimesh(box.vertices, box.faces[1:], process=False).export(tmp_path / "open.stl")
+    case = write_case(tmp_path, steps=20)
+    case.write_text(case.read_text().replace('shape = "sphere"', 'shape = "open.stl"').replace("vertices = 162\ngap",
+                                                                                                 "gap"))
+    line = _one_error_line(_run_cli(case, "-o", tmp_path / "out"))
+    assert "open.stl" in line and "not closed" in line, line
+
+
+def test_resume_from_a_truncated_checkpoint_exits_2(tmp_path):
+    case = write_case(tmp_path, steps=100, ckpt=50)
+    out = tmp_path / "out"
+    run_case(case, out, steps=50)
+    ckpt = out / "checkpoint.h5"
+    data = ckpt.read_bytes()
+    ckpt.write_bytes(data[: len(data) // 2])  # a copy cut short, a full disk
+    before = (out / "observables.csv").read_text()
+    line = _one_error_line(_run_cli(case, "-o", out, "--resume"))
+    assert "checkpoint" in line, line
+    assert (out / "observables.csv").read_text() == before  # nothing appended after the refusal
