@@ -183,6 +183,7 @@ def test_good_membrane_and_units_values_are_kept():
     """The other side of the bounds: values on them, and integers written as floats, pass."""
     case = case_from_dict({"membrane": {"flip_every": 0, "k_local_area": 0.0, "k_tether": 0, "tether_min": 0.999,
                                         "tether_max": 1.001},
+                           "adhesion": {"vertex_area": "voronoi"},  # reference weights need k_local_area > 0
                            "units": {"length_um": 1e-3, "time_s": 2, "energy_kBT": 0.5}})
     m, u = case.membrane, case.units
     assert (m.flip_every, m.k_local_area, m.k_tether, m.tether_min, m.tether_max) == (0, 0.0, 0.0, 0.999, 1.001)
