@@ -67,15 +67,35 @@ def mesh(case_file: Path, outdir: Path | None):
 @click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/<run.name>).")
 @click.option("--resume", is_flag=True, help="Continue from OUTDIR/checkpoint.h5 (bit-identical).")
+@click.option("--overwrite", is_flag=True,
+              help="Clear the outputs of an earlier run in OUTDIR (frames included) and start afresh.")
 @click.option("--steps", type=click.IntRange(min=1), default=None, help="Total step count (overrides run.steps).")
 @click.option("--quiet", is_flag=True, help="No progress output.")
 @_reports_errors
-def run(case_file: Path, outdir: Path | None, resume: bool, steps: int | None, quiet: bool):
-    """Simulate CASE_FILE; write case.toml, observables.csv, trajectory, checkpoint.h5, summary.json."""
-    from vwsim.run import run_case
+def run(case_file: Path, outdir: Path | None, resume: bool, overwrite: bool,
+        steps: int | None, quiet: bool):
+    """Simulate CASE_FILE; write case.toml, observables.csv, trajectory, checkpoint.h5, summary.json.
 
+    A folder that already holds a run (summary.json or checkpoint.h5) is refused unless
+    --resume or --overwrite says what to do with it.
+    """
+    from vwsim.config import load_case
+    from vwsim.errors import ConfigError
+    from vwsim.io.outputs import clear_run_outputs, holds_run
+    from vwsim.run import run_case, run_lock
+
+    if resume and overwrite:
+        raise click.UsageError("--resume and --overwrite exclude each other")
+    case = load_case(case_file)
+    outdir = outdir if outdir is not None else Path("runs") / case.run.name
+    if holds_run(outdir) and not (resume or overwrite):
+        raise ConfigError(str(outdir), "already holds a run (summary.json or checkpoint.h5): "
+                                       "--resume continues it, --overwrite replaces it")
+    if overwrite and outdir.is_dir():
+        with run_lock(outdir):  # not while another run writes there
+            clear_run_outputs(outdir, keep=(case_file,))
     progress, log = _progress_reporters(quiet)
-    result = run_case(case_file, outdir, resume=resume, steps=steps, progress=progress, log=log)
+    result = run_case(case, outdir, resume=resume, steps=steps, progress=progress, log=log)
     if not quiet:
         click.echo("", err=True)
     chi = result.summary["final"]["wrapping_fraction"]

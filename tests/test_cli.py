@@ -1,0 +1,103 @@
+"""The command line a new user meets: a folder holding a run is refused unless --resume or
+--overwrite."""
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from vwsim.cli import main
+from vwsim.io.frames import read_frames
+from vwsim.io.observables import read_observables
+from vwsim.io.outputs import clear_run_outputs, holds_run
+from test_run import write_case as write_run_case
+
+def write_case(folder: Path, steps: int = 60, name: str = "case.toml") -> Path:
+    """test_run's small case (162 + 162 vertices; a row every 20 steps, a frame every 100)."""
+    return write_run_case(folder, steps=steps, ckpt=0, name=name)
+
+
+def _one_line(text: str) -> str:
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    assert len(lines) == 1, text
+    return lines[0]
+
+
+# ----------------------------------------------------------------------------- a folder holding a run
+
+@pytest.mark.parametrize("marker", ["summary.json", "checkpoint.h5"])
+def test_a_folder_holding_a_run_is_refused_without_resume_or_overwrite(tmp_path, marker):
+    case = write_case(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / marker).write_text("the first run's")
+    (out / "observables.csv").write_text("step\n0\n20\n")
+    res = CliRunner().invoke(main, ["run", str(case), "-o", str(out), "--quiet"])
+    assert res.exit_code == 2, res.output
+    line = _one_line(res.stderr)
+    assert "--resume" in line and "--overwrite" in line and str(out) in line
+    assert (out / marker).read_text() == "the first run's"
+    assert (out / "observables.csv").read_text() == "step\n0\n20\n"
+    assert sorted(p.name for p in out.iterdir()) == sorted([marker, "observables.csv"])
+
+
+def test_resume_and_overwrite_together_are_refused(tmp_path):
+    res = CliRunner().invoke(main, ["run", str(write_case(tmp_path)), "-o", str(tmp_path / "o"),
+                                    "--resume", "--overwrite"])
+    assert res.exit_code == 2 and "--resume and --overwrite" in res.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_clear_run_outputs_removes_what_a_run_writes_and_nothing_else(tmp_path):
+    out = tmp_path / "out"
+    (out / "frames").mkdir(parents=True)
+    ours = ["observables.csv", "summary.json", "checkpoint.h5", "case.toml", "trajectory.pvd",
+            "summary.json.tmp", ".checkpoint.h5.abc123.tmp", "frames/vesicle_000000100.vtu",
+            "frames/particle_000000100.vtu"]
+    users = ["notes.txt", "plot.png", "frames/my_render.png", "meshes/vesicle.ply"]
+    for name in ours + users:
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        (out / name).write_text("x")
+    assert holds_run(out)
+    removed = clear_run_outputs(out)
+    assert sorted(p.relative_to(out).as_posix() for p in removed) == sorted(ours)
+    left = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
+    assert left == sorted(users)
+    assert not holds_run(out)
+    # frames/ goes when only the run's frames were in it
+    (out / "frames" / "my_render.png").unlink()
+    (out / "frames" / "vesicle_000000000.vtu").write_text("x")
+    clear_run_outputs(out)
+    assert not (out / "frames").exists()
+
+
+def test_overwrite_clears_the_old_run_frames_included_and_keeps_the_users_files(tmp_path):
+    case = write_case(tmp_path, steps=100)
+    out = tmp_path / "out"
+    runner = CliRunner()
+    assert runner.invoke(main, ["run", str(case), "-o", str(out), "--quiet"]).exit_code == 0
+    assert len(list((out / "frames").glob("*.vtu"))) == 4  # steps 0 and 100, vesicle and particle
+    (out / "notes.txt").write_text("mine")
+
+    res = runner.invoke(main, ["run", str(case), "-o", str(out), "--quiet", "--steps", "40"])
+    assert res.exit_code == 2  # refused: the first run is intact
+    assert list(read_observables(out / "observables.csv")["step"]) == list(range(0, 101, 20))
+
+    res = runner.invoke(main, ["run", str(case), "-o", str(out), "--quiet", "--steps", "40", "--overwrite"])
+    assert res.exit_code == 0, res.output
+    assert list(read_observables(out / "observables.csv")["step"]) == [0, 20, 40]
+    on_disk = sorted((out / "frames").glob("*.vtu"))
+    assert on_disk == sorted(p for _, _, p in read_frames(out)) and len(on_disk) == 2  # step 0 only
+    assert json.loads((out / "summary.json").read_text())["steps"] == 40
+    assert (out / "notes.txt").read_text() == "mine"
+
+
+def test_overwrite_keeps_a_case_file_that_lies_in_the_folder(tmp_path):
+    """`vwsim run runs/x/case.toml -o runs/x --overwrite` must not delete its own input."""
+    out = tmp_path / "out"
+    out.mkdir()
+    case = write_case(out, steps=20)
+    (out / "summary.json").write_text("{}")
+    res = CliRunner().invoke(main, ["run", str(case), "-o", str(out), "--quiet", "--overwrite"])
+    assert res.exit_code == 0, res.output
+    assert case.is_file() and json.loads((out / "summary.json").read_text())["status"] == "completed"
