@@ -15,8 +15,18 @@ $(STAMP): pyproject.toml
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2
 
+QUICKSTART := runs/quickstart
+
+# A completed quickstart is left alone; an interrupted one is resumed (--resume with no
+# checkpoint yet starts from the beginning).
 run: $(STAMP)
-	$(BIN)/vwsim run configs/quickstart.toml -o runs/quickstart
+	@if $(BIN)/python -c 'import json, sys; sys.exit(json.load(open(sys.argv[1])).get("status") != "completed")' \
+			$(QUICKSTART)/summary.json 2>/dev/null; then \
+		echo "$(QUICKSTART) holds a completed quickstart run: nothing to do (remove the folder to run it again)"; \
+	else \
+		echo "$(BIN)/vwsim run configs/quickstart.toml -o $(QUICKSTART) --resume"; \
+		$(BIN)/vwsim run configs/quickstart.toml -o $(QUICKSTART) --resume; \
+	fi
 
 validate: $(STAMP)
 	$(BIN)/python -m pytest -q -m validate
@@ -27,5 +37,7 @@ bench: $(STAMP)
 reproduce: $(STAMP)
 	$(BIN)/python scripts/reproduce.py $(ARGS)
 
+# runs/ holds results and stays; numba's on-disk kernel cache (__pycache__/*.nbi, *.nbc) goes.
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) .pytest_cache
+	find . -path ./runs -prune -o -type f \( -name '*.nbi' -o -name '*.nbc' \) -exec rm -f {} +

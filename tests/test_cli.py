@@ -1,6 +1,8 @@
 """The command line a new user meets: a folder holding a run is refused unless --resume or
---overwrite."""
+--overwrite, and make run / make clean leave a finished run alone."""
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -101,3 +103,80 @@ def test_overwrite_keeps_a_case_file_that_lies_in_the_folder(tmp_path):
     res = CliRunner().invoke(main, ["run", str(case), "-o", str(out), "--quiet", "--overwrite"])
     assert res.exit_code == 0, res.output
     assert case.is_file() and json.loads((out / "summary.json").read_text())["status"] == "completed"
+
+
+# ----------------------------------------------------------------------------- make run / make clean
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _clone(tmp_path: Path) -> tuple[Path, dict]:
+    """The Makefile in a scratch folder whose .venv runs this checkout's vwsim and whose
+    configs/quickstart.toml is the small 40-step case (the real quickstart takes minutes)."""
+    import os
+    import shutil
+
+    root = tmp_path / "clone"
+    (root / "configs").mkdir(parents=True)
+    shutil.copy(ROOT / "Makefile", root / "Makefile")
+    (root / "pyproject.toml").write_text("")
+    write_case(root / "configs", steps=40, name="quickstart.toml")
+    bin_ = root / ".venv" / "bin"
+    bin_.mkdir(parents=True)
+    for name, cmd in (("python", ""), ("vwsim", " -m vwsim.cli")):
+        (bin_ / name).write_text(f'#!/bin/sh\nexec {sys.executable}{cmd} "$@"\n')
+        (bin_ / name).chmod(0o755)
+    stamp = root / ".venv" / ".installed"
+    stamp.write_text("")
+    later = (root / "pyproject.toml").stat().st_mtime + 10
+    os.utime(stamp, (later, later))
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return root, env
+
+
+def _make(root: Path, env: dict, target: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["make", "--no-print-directory", target], cwd=root, env=env, capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_make_run_twice_keeps_the_first_runs_observables(tmp_path):
+    root, env = _clone(tmp_path)
+    out = root / "runs" / "quickstart"
+    first = _make(root, env, "run")
+    assert first.returncode == 0, first.stdout + first.stderr
+    assert "final wrapping fraction" in first.stdout
+    observables = (out / "observables.csv").read_text()
+    summary = (out / "summary.json").read_text()
+    assert json.loads(summary)["status"] == "completed"
+
+    second = _make(root, env, "run")
+    assert second.returncode == 0, second.stdout + second.stderr
+    assert "nothing to do" in second.stdout and "vwsim run" not in second.stdout
+    assert (out / "observables.csv").read_text() == observables
+    assert (out / "summary.json").read_text() == summary
+
+
+def test_make_run_resumes_a_quickstart_that_did_not_complete(tmp_path):
+    root, env = _clone(tmp_path)
+    out = root / "runs" / "quickstart"
+    out.mkdir(parents=True)
+    (out / "summary.json").write_text(json.dumps({"status": "interrupted", "steps": 0}))
+    res = _make(root, env, "run")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "--resume" in res.stdout and "nothing to do" not in res.stdout
+    assert json.loads((out / "summary.json").read_text())["status"] == "completed"
+
+
+def test_make_clean_leaves_runs_alone_and_clears_the_numba_cache(tmp_path):
+    root, env = _clone(tmp_path)
+    keep = [root / "runs" / "quickstart" / "observables.csv", root / "vwsim" / "__pycache__" / "a.cpython-311.pyc"]
+    gone = [root / "vwsim" / "__pycache__" / "kernels.f-1.py311.nbi",
+            root / "vwsim" / "physics" / "__pycache__" / "kernels.f-1.py311.1.nbc"]
+    for p in keep + gone:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text("x")
+    res = _make(root, env, "clean")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert all(p.is_file() for p in keep)
+    assert not any(p.exists() for p in gone)
+    assert not (root / ".venv").exists()
