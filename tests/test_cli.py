@@ -1,5 +1,5 @@
 """The command line a new user meets: a folder holding a run is refused unless --resume or
---overwrite, and make run / make clean leave a finished run alone."""
+--overwrite, an empty case file is refused, --set overrides, python -m vwsim, exit codes."""
 import json
 import subprocess
 import sys
@@ -9,10 +9,17 @@ import pytest
 from click.testing import CliRunner
 
 from vwsim.cli import main
+from vwsim.config import load_case, parse_override
+from vwsim.errors import ConfigError
 from vwsim.io.frames import read_frames
 from vwsim.io.observables import read_observables
 from vwsim.io.outputs import clear_run_outputs, holds_run
 from test_run import write_case as write_run_case
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
 
 def write_case(folder: Path, steps: int = 60, name: str = "case.toml") -> Path:
     """test_run's small case (162 + 162 vertices; a row every 20 steps, a frame every 100)."""
@@ -103,6 +110,90 @@ def test_overwrite_keeps_a_case_file_that_lies_in_the_folder(tmp_path):
     res = CliRunner().invoke(main, ["run", str(case), "-o", str(out), "--quiet", "--overwrite"])
     assert res.exit_code == 0, res.output
     assert case.is_file() and json.loads((out / "summary.json").read_text())["status"] == "completed"
+
+
+# ----------------------------------------------------------------------------- empty case files
+
+@pytest.mark.parametrize("text", ["", "  \n\n\t\n", "# nothing here yet\n\n# [run]\n"])
+def test_an_empty_case_file_is_refused_by_run_and_leaves_nothing_behind(tmp_path, text):
+    case = tmp_path / "empty.toml"
+    case.write_text(text)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["run", str(case), "-o", str(out), "--quiet"])
+    assert res.exit_code == 2
+    line = _one_line(res.stderr)
+    assert "case file is empty" in line and str(case) in line
+    assert not out.exists()
+    with pytest.raises(ConfigError, match="case file is empty"):
+        load_case(case)
+
+
+def test_validate_prints_the_defaults_of_an_empty_case_file_with_a_warning(tmp_path):
+    case = tmp_path / "empty.toml"
+    case.write_text("")
+    res = CliRunner().invoke(main, ["validate", str(case)])
+    assert res.exit_code == 0, res.output
+    assert "case file is empty" in _one_line(res.stderr) and res.stderr.startswith("warning:")
+    resolved = tomllib.loads(res.stdout)
+    assert resolved["run"]["steps"] == 100000 and resolved["run"]["name"] == "empty"
+    # a case with keys gets no warning
+    res = CliRunner().invoke(main, ["validate", str(write_case(tmp_path))])
+    assert res.exit_code == 0 and res.stderr == ""
+
+
+# ----------------------------------------------------------------------------- --set
+
+@pytest.mark.parametrize("text, expected", [
+    ("adhesion.u_mod=8", ("adhesion.u_mod", 8)),
+    ("adhesion.u_mod = 8.5", ("adhesion.u_mod", 8.5)),
+    ("particle.shape=rod", ("particle.shape", "rod")),
+    ('particle.shape="rod"', ("particle.shape", "rod")),
+    ("particle.mobile=false", ("particle.mobile", False)),
+    ("particle.center=[0, 0, 1.2]", ("particle.center", [0, 0, 1.2])),
+    ("run.name=my run", ("run.name", "my run")),
+    ("vesicle.shape=meshes/a=b.ply", ("vesicle.shape", "meshes/a=b.ply")),
+])
+def test_parse_override_reads_toml_values_with_a_bare_string_fallback(text, expected):
+    assert parse_override(text) == expected
+
+
+def test_set_overrides_validate_before_the_case_is_checked(tmp_path):
+    case = write_case(tmp_path)
+    res = CliRunner().invoke(main, ["validate", str(case), "--set", "adhesion.u_mod=8", "--set", "particle.shape=rod",
+                                    "--set", "run.seed=3"])
+    assert res.exit_code == 0, res.output
+    resolved = tomllib.loads(res.stdout)
+    assert resolved["adhesion"]["u_mod"] == 8.0 and resolved["particle"]["shape"] == "rod"
+    assert resolved["run"]["seed"] == 3
+
+
+def test_set_is_applied_to_the_run_and_recorded_in_case_toml(tmp_path):
+    case = write_case(tmp_path, steps=60)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["run", str(case), "-o", str(out), "--quiet",
+                                    "--set", "adhesion.u_mod=8", "--set", "run.steps=40"])
+    assert res.exit_code == 0, res.output
+    resolved = tomllib.loads((out / "case.toml").read_text())
+    assert resolved["adhesion"]["u_mod"] == 8.0 and resolved["run"]["steps"] == 40
+    assert list(read_observables(out / "observables.csv")["step"]) == [0, 20, 40]
+    assert "u_mod = 6.0" in case.read_text()  # the case file itself is untouched
+
+
+@pytest.mark.parametrize("override, named", [
+    ("particle.colour=red", "particle.colour"),
+    ("nosuch.key=1", "nosuch"),
+    ("adhesion.u_mod=-1", "adhesion.u_mod"),
+    ("adhesion.u_mod=lots", "adhesion.u_mod"),
+    ("u_mod=8", "u_mod"),
+    ("adhesion.u_mod", "--set adhesion.u_mod"),
+])
+def test_a_bad_set_exits_2_with_one_line_naming_the_key(tmp_path, override, named):
+    case = write_case(tmp_path)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["run", str(case), "-o", str(out), "--quiet", "--set", override])
+    assert res.exit_code == 2, res.output
+    assert named in _one_line(res.stderr)
+    assert not out.exists()
 
 
 # ----------------------------------------------------------------------------- make run / make clean

@@ -32,14 +32,27 @@ def main():
     """vwsim: deformable vesicles wrapping rigid particles of any shape."""
 
 
+_SET_OPTION = click.option(
+    "--set", "overrides", metavar="SECTION.KEY=VALUE", multiple=True,
+    help="Override one case key (value read as TOML, else a bare string); repeatable.")
+
+
 @main.command()
 @click.argument("case_file", type=click.Path(dir_okay=False, path_type=Path))
+@_SET_OPTION
 @_reports_errors
-def validate(case_file: Path):
-    """Check CASE_FILE and print the resolved case (every default filled) as TOML."""
-    from vwsim.config import load_case
+def validate(case_file: Path, overrides: tuple[str, ...]):
+    """Check CASE_FILE and print the resolved case (every default filled) as TOML.
 
-    case = load_case(case_file)
+    An empty CASE_FILE (no keys) prints the defaults, with a warning on stderr: `vwsim run`
+    refuses it.
+    """
+    from vwsim.config import is_empty_case, load_case, parse_override
+
+    if is_empty_case(case_file):
+        click.echo(f"warning: {case_file}: case file is empty; these are the defaults "
+                   "(vwsim run refuses an empty case file)", err=True)
+    case = load_case(case_file, overrides=[parse_override(o) for o in overrides], allow_empty=True)
     click.echo(case.to_toml(), nl=False)
 
 
@@ -69,24 +82,26 @@ def mesh(case_file: Path, outdir: Path | None):
 @click.option("--resume", is_flag=True, help="Continue from OUTDIR/checkpoint.h5 (bit-identical).")
 @click.option("--overwrite", is_flag=True,
               help="Clear the outputs of an earlier run in OUTDIR (frames included) and start afresh.")
+@_SET_OPTION
 @click.option("--steps", type=click.IntRange(min=1), default=None, help="Total step count (overrides run.steps).")
 @click.option("--quiet", is_flag=True, help="No progress output.")
 @_reports_errors
-def run(case_file: Path, outdir: Path | None, resume: bool, overwrite: bool,
+def run(case_file: Path, outdir: Path | None, resume: bool, overwrite: bool, overrides: tuple[str, ...],
         steps: int | None, quiet: bool):
     """Simulate CASE_FILE; write case.toml, observables.csv, trajectory, checkpoint.h5, summary.json.
 
     A folder that already holds a run (summary.json or checkpoint.h5) is refused unless
-    --resume or --overwrite says what to do with it.
+    --resume or --overwrite says what to do with it. --set overrides are applied before
+    the case is checked and are recorded in OUTDIR/case.toml.
     """
-    from vwsim.config import load_case
+    from vwsim.config import load_case, parse_override
     from vwsim.errors import ConfigError
     from vwsim.io.outputs import clear_run_outputs, holds_run
     from vwsim.run import run_case, run_lock
 
     if resume and overwrite:
         raise click.UsageError("--resume and --overwrite exclude each other")
-    case = load_case(case_file)
+    case = load_case(case_file, overrides=[parse_override(o) for o in overrides])
     outdir = outdir if outdir is not None else Path("runs") / case.run.name
     if holds_run(outdir) and not (resume or overwrite):
         raise ConfigError(str(outdir), "already holds a run (summary.json or checkpoint.h5): "

@@ -533,12 +533,47 @@ def read_toml(path: str | Path) -> dict:
         raise ConfigError(str(path), f"not valid TOML: {exc}") from None
 
 
-def load_case(source: str | Path | Mapping) -> Case:
-    """Load a case from a TOML file path or from nested data."""
+def is_empty_case(path: str | Path) -> bool:
+    """True if the TOML file at ``path`` sets no key at all (0 bytes, or only whitespace and comments)."""
+    return read_toml(path) == {}
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``"section.key=value"`` (``vwsim run --set``) -> ``("section.key", value)``.
+
+    The value is read as a TOML value (``8`` a number, ``true`` a boolean, ``[0, 0, 1.2]`` a
+    list, ``"rod"`` a string); text that is not a TOML value is taken as a bare string, so
+    ``particle.shape=rod`` works unquoted."""
+    key, sep, value = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"--set {text}", "expected section.key=value")
+    value = value.strip()
+    try:
+        parsed = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value
+    return key, parsed
+
+
+def load_case(source: str | Path | Mapping, *, overrides: tuple | list = (), allow_empty: bool = False) -> Case:
+    """Load a case from a TOML file path or from nested data.
+
+    ``overrides``: ``(dotted key, value)`` pairs set (config.set_dotted) before validation, as
+    ``vwsim run --set`` does. A file with no keys at all is a ConfigError ("case file is
+    empty": it would run a 100,000-step default case), unless ``allow_empty``."""
+    import copy
+
     if isinstance(source, Mapping):
-        return case_from_dict(source)
-    path = Path(source)
-    return case_from_dict(read_toml(path), default_name=path.stem, base_dir=path.resolve().parent)
+        raw, name, base_dir = (copy.deepcopy(dict(source)) if overrides else source), "case", Path(".")
+    else:
+        path = Path(source)
+        raw, name, base_dir = read_toml(path), path.stem, path.resolve().parent
+        if not raw and not allow_empty:
+            raise ConfigError(str(path), "case file is empty (no keys set); `vwsim validate` prints the defaults")
+    for key, value in overrides:
+        set_dotted(raw, key, value)
+    return case_from_dict(raw, default_name=name, base_dir=base_dir)
 
 
 def set_dotted(raw: dict, dotted: str, value) -> None:
