@@ -271,3 +271,78 @@ def test_make_clean_leaves_runs_alone_and_clears_the_numba_cache(tmp_path):
     assert all(p.is_file() for p in keep)
     assert not any(p.exists() for p in gone)
     assert not (root / ".venv").exists()
+
+
+# ----------------------------------------------------------------------------- python -m vwsim, --help
+
+def _python_m_vwsim(*args, **kwargs):
+    import os
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.Popen([sys.executable, "-m", "vwsim", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env, cwd=kwargs.get("cwd"))
+
+
+def test_python_m_vwsim_is_the_cli_and_help_lists_the_exit_codes():
+    proc = _python_m_vwsim("--help")
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 0, stderr
+    assert stdout.startswith("Usage: vwsim ")
+    codes = stdout[stdout.index("Exit status:"):]
+    for code, meaning in (("0", "success"), ("2", "bad input"), ("3", "unstable"), ("130", "interrupted")):
+        assert any(line.split()[:1] == [code] and meaning in line for line in codes.splitlines()), code
+    assert "_VWSIM_COMPLETE=bash_source vwsim" in stdout
+
+
+def test_python_m_vwsim_passes_exit_2_through(tmp_path):
+    proc = _python_m_vwsim("validate", str(tmp_path / "missing.toml"))
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 2 and "file not found" in _one_line(stderr)
+
+
+def test_shell_completion_script_is_printed():
+    res = CliRunner().invoke(main, [], prog_name="vwsim", env={"_VWSIM_COMPLETE": "bash_source"})
+    assert res.exit_code == 0 and "_VWSIM_COMPLETE=bash_complete" in res.output
+
+
+def test_ctrl_c_during_a_run_exits_130_after_a_checkpoint(tmp_path):
+    import signal
+    import time
+
+    case = write_case(tmp_path, steps=200000)
+    out = tmp_path / "out"
+    proc = _python_m_vwsim("run", str(case), "-o", str(out), "--quiet")
+    t0 = time.time()
+    while not (out / "observables.csv").exists():
+        assert proc.poll() is None and time.time() - t0 < 120, proc.stderr.read() if proc.poll() else "timeout"
+        time.sleep(0.05)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
+    assert (out / "checkpoint.h5").is_file()
+
+
+def test_ctrl_c_before_the_run_steps_exits_130(tmp_path, monkeypatch):
+    import vwsim.run
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(vwsim.run, "run_case", interrupted)
+    res = CliRunner().invoke(main, ["run", str(write_case(tmp_path)), "-o", str(tmp_path / "out")])
+    assert res.exit_code == 130 and _one_line(res.stderr) == "interrupted"
+
+
+def test_readme_lists_the_exit_codes_help_lists():
+    import re
+
+    from vwsim.cli import EXIT_CODES
+
+    readme = (ROOT / "README.md").read_text()
+    in_readme = set(re.findall(r"^\| (\d+) \|", readme, flags=re.M))
+    in_help = set(re.findall(r"^  (\d+) ", EXIT_CODES, flags=re.M))
+    assert in_readme == in_help == {"0", "1", "2", "3", "130"}
+    for text in ("source .venv/bin/activate", "pip install .", "python -m vwsim", "_VWSIM_COMPLETE=bash_source vwsim"):
+        assert text in readme, text

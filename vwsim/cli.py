@@ -1,7 +1,8 @@
 """The ``vwsim`` command line: a thin layer over the Python API.
 
 Every :class:`~vwsim.errors.VwsimError` becomes one line on stderr and its exit status
-(2 bad input, 3 unstable simulation); nothing a user can cause prints a traceback.
+(2 bad input, 3 unstable simulation), Ctrl-C exit status 130; nothing a user can cause
+prints a traceback. ``python -m vwsim`` runs the same CLI (vwsim/__main__.py).
 """
 from __future__ import annotations
 
@@ -23,13 +24,36 @@ def _reports_errors(fn):
         except VwsimError as exc:
             click.echo(f"error: {exc}", err=True)
             sys.exit(exc.exit_code)
+        except KeyboardInterrupt:  # before or after a run's loop (inside it, vwsim.run checkpoints first)
+            click.echo("interrupted", err=True)
+            sys.exit(130)
     return wrapper
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+EXIT_CODES = """\b
+Exit status:
+  0    success
+  1    vwsim sweep: some jobs did not complete
+  2    bad input: unknown key, wrong type, value out of range, unreadable
+       mesh or case file, a run folder that needs --resume or --overwrite
+       (one line naming the key or file and what was expected)
+  3    the simulation became unstable (last checkpoint and frame written)
+  130  interrupted: Ctrl-C, or SIGTERM while a run steps; a run stopped
+       in its steps writes a checkpoint first (vwsim run --resume goes on)
+
+\b
+Shell completion, for ~/.bashrc (zsh: zsh_source, fish: fish_source):
+  eval "$(_VWSIM_COMPLETE=bash_source vwsim)"
+"""
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]}, epilog=EXIT_CODES)
 @click.version_option(__version__, prog_name="vwsim")
 def main():
-    """vwsim: deformable vesicles wrapping rigid particles of any shape."""
+    """vwsim: deformable vesicles wrapping rigid particles of any shape.
+
+    Also runs as `python -m vwsim`.
+    """
 
 
 _SET_OPTION = click.option(
