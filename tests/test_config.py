@@ -151,3 +151,42 @@ def test_the_case_vocabulary_matches_the_adhesion_model():
     assert config.VERTEX_AREAS == adhesion.VERTEX_AREAS
     assert config.QUADRATURES == adhesion.QUADRATURES
     assert config.BOND_SIGNS == adhesion.BOND_SIGNS
+
+
+@pytest.mark.parametrize("shape, expected", [("cube", "corner"), ("rounded_cube", "corner"),
+                                             ("tetrahedron", "corner"), ("sphere", "corner"),
+                                             ("rod", "side"), ("bowl", "concave")])
+def test_each_particle_shape_gets_a_default_orientation_it_defines(shape, expected):
+    from vwsim.config import load_case
+    from vwsim.geometry.placement import orientation_names
+
+    case = load_case({"particle": {"shape": shape}})
+    assert case.particle.orientation == expected and expected in orientation_names(shape)
+
+
+def test_a_mesh_file_particle_defaults_to_identity(tmp_path):
+    import meshio
+    import numpy as np
+
+    from vwsim.config import load_case
+
+    V = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=float) * 0.2
+    F = np.array([[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]])
+    meshio.write(tmp_path / "p.stl", meshio.Mesh(V, [("triangle", F)]))
+    assert load_case({"particle": {"shape": str(tmp_path / "p.stl")}}).particle.orientation == "identity"
+
+
+@pytest.mark.parametrize("shape, orientation", [("rod", "corner"), ("cube", "tip"), ("bowl", "edge")])
+def test_validate_refuses_an_orientation_the_shape_does_not_define(tmp_path, shape, orientation):
+    res = run_validate(tmp_path, f'[particle]\nshape = "{shape}"\norientation = "{orientation}"\n')
+    assert res.exit_code == 2
+    line = res.output.strip()
+    assert "\n" not in line and line.startswith("error: particle.orientation:")
+    assert f"'{orientation}'" in line and f"'{shape}'" in line
+
+
+def test_an_orientation_beside_a_quaternion_is_not_checked():
+    from vwsim.config import load_case
+
+    case = load_case({"particle": {"shape": "rod", "orientation": "corner", "quaternion": [1, 0, 0, 0]}})
+    assert case.particle.quaternion == (1.0, 0.0, 0.0, 0.0)

@@ -402,6 +402,29 @@ def particle_defaults(shape: str) -> dict:
     return dict(PARTICLE_DEFAULTS.get(shape, {}))
 
 
+DEFAULT_ORIENTATIONS = {"sphere": "corner", "cube": "corner", "rounded_cube": "corner", "tetrahedron": "corner",
+                        "rod": "side", "bowl": "concave"}
+"""particle.orientation's default by shape (docs/meshes.md); a mesh file gets ``identity``."""
+
+
+def default_orientation(shape: str) -> str:
+    """particle.orientation when the case gives none: one the shape defines (vwsim.geometry.placement)."""
+    return DEFAULT_ORIENTATIONS.get(shape, "identity")
+
+
+def _orientation(sec: dict, shape: str) -> str:
+    """particle.orientation: a name the shape defines (checked here, not first after meshing)."""
+    from vwsim.geometry.placement import orientation_names
+
+    name = _choice("particle.orientation", sec.get("orientation", default_orientation(shape)), ORIENTATIONS)
+    valid = orientation_names(shape if shape in PARTICLE_SHAPES else "file")
+    if name not in valid and "quaternion" not in sec:
+        kind = f"particle.shape '{shape}'" if shape in PARTICLE_SHAPES else "a particle mesh file"
+        raise ConfigError("particle.orientation", f"'{name}' is not defined for {kind}; expected one of "
+                                                  f"{', '.join(valid)} (or give particle.quaternion)")
+    return name
+
+
 def _parse_particle(sec: dict, base_dir: Path) -> ParticleConfig:
     d = ParticleConfig()
     shape = _string("particle.shape", sec.get("shape", d.shape))
@@ -449,7 +472,7 @@ def _parse_particle(sec: dict, base_dir: Path) -> ParticleConfig:
         site=_choice("particle.site", sec.get("site", d.site), SITES),
         center=center,
         gap=_number("particle.gap", sec.get("gap", d.gap), ge=0),
-        orientation=_choice("particle.orientation", sec.get("orientation", d.orientation), ORIENTATIONS),
+        orientation=_orientation(sec, shape),
         quaternion=quaternion,
         velocity=_vector("particle.velocity", sec.get("velocity", [0.0, 0.0, 0.0]), 3),
         angular_velocity=_vector("particle.angular_velocity", sec.get("angular_velocity", [0.0, 0.0, 0.0]), 3),
