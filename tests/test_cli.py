@@ -346,3 +346,46 @@ def test_readme_lists_the_exit_codes_help_lists():
     assert in_readme == in_help == {"0", "1", "2", "3", "130"}
     for text in ("source .venv/bin/activate", "pip install .", "python -m vwsim", "_VWSIM_COMPLETE=bash_source vwsim"):
         assert text in readme, text
+
+
+# ----------------------------------------------------------------------------- memory estimate
+
+def test_check_memory_names_the_largest_vesicle_that_fits():
+    from vwsim.resources import check_memory, estimate_memory_bytes
+
+    gib = 2**30
+    check_memory(load_case({"vesicle": {"vertices": 40962}}), available=1 * gib)
+    huge = load_case({"vesicle": {"vertices": 10 * 4**12 + 2}})
+    with pytest.raises(ConfigError, match=r"^vesicle\.vertices: 167,772,162 vertices need about .* GB, more than "
+                                          r"this machine's 4\.0 GB; the largest icosphere count that fits is 655,362$"):
+        check_memory(huge, available=4 * gib)
+    assert estimate_memory_bytes(655362, 702) <= 4 * gib < estimate_memory_bytes(2621442, 702)
+
+
+def test_machine_memory_is_read_from_proc_meminfo():
+    from vwsim.resources import machine_memory_bytes
+
+    if not Path("/proc/meminfo").is_file():
+        pytest.skip("no /proc/meminfo")
+    assert machine_memory_bytes() > 2**28
+
+
+@pytest.mark.parametrize("command", ["run", "mesh"])
+def test_a_vesicle_too_large_for_the_machine_exits_2_before_building(tmp_path, monkeypatch, command):
+    import vwsim.resources
+
+    import vwsim.geometry.build
+
+    def no_build(*args, **kwargs):  # without the check the test fails here, not after minutes of meshing
+        raise AssertionError("the meshes were built")
+
+    monkeypatch.setattr(vwsim.resources, "machine_memory_bytes", lambda: 8 * 2**30)
+    monkeypatch.setattr(vwsim.geometry.build, "build_case_meshes", no_build)
+    case = tmp_path / "big.toml"
+    case.write_text(f"[vesicle]\nvertices = {10 * 4**12 + 2}\n")
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, [command, str(case), "-o", str(out)])
+    assert res.exit_code == 2, res.output
+    line = _one_line(res.stderr)
+    assert line.startswith("error: vesicle.vertices: 167,772,162 vertices") and "2,621,442" in line
+    assert not out.exists()

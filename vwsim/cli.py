@@ -89,8 +89,10 @@ def mesh(case_file: Path, outdir: Path | None):
     """Build (and relax) the meshes of CASE_FILE, write them, and print their properties."""
     from vwsim.config import load_case
     from vwsim.geometry.build import build_case_meshes, mesh_report
+    from vwsim.resources import check_memory
 
     case = load_case(case_file)
+    check_memory(case)
     meshes = build_case_meshes(case, progress=lambda msg: click.echo(msg, err=True))
     outdir = outdir or Path("runs") / case.run.name / "meshes"
     paths = meshes.write(outdir)
@@ -121,11 +123,13 @@ def run(case_file: Path, outdir: Path | None, resume: bool, overwrite: bool, ove
     from vwsim.config import load_case, parse_override
     from vwsim.errors import ConfigError
     from vwsim.io.outputs import clear_run_outputs, holds_run
+    from vwsim.resources import check_memory
     from vwsim.run import run_case, run_lock
 
     if resume and overwrite:
         raise click.UsageError("--resume and --overwrite exclude each other")
     case = load_case(case_file, overrides=[parse_override(o) for o in overrides])
+    check_memory(case)
     outdir = outdir if outdir is not None else Path("runs") / case.run.name
     if holds_run(outdir) and not (resume or overwrite):
         raise ConfigError(str(outdir), "already holds a run (summary.json or checkpoint.h5): "
