@@ -1,7 +1,8 @@
 """The ``vwsim`` command line: a thin layer over the Python API.
 
 Every :class:`~vwsim.errors.VwsimError` becomes one line on stderr and its exit status
-(2 bad input, 3 unstable simulation); nothing a user can cause prints a traceback.
+(2 bad input, 3 unstable simulation), Ctrl-C exit status 130; nothing a user can cause
+prints a traceback. ``python -m vwsim`` runs the same CLI (vwsim/__main__.py).
 """
 from __future__ import annotations
 
@@ -23,23 +24,59 @@ def _reports_errors(fn):
         except VwsimError as exc:
             click.echo(f"error: {exc}", err=True)
             sys.exit(exc.exit_code)
+        except KeyboardInterrupt:  # before or after a run's loop (inside it, vwsim.run checkpoints first)
+            click.echo("interrupted", err=True)
+            sys.exit(130)
     return wrapper
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+EXIT_CODES = """\b
+Exit status:
+  0    success
+  1    vwsim sweep: some jobs did not complete
+  2    bad input: unknown key, wrong type, value out of range, unreadable
+       mesh or case file, a run folder that needs --resume or --overwrite
+       (one line naming the key or file and what was expected)
+  3    the simulation became unstable (last checkpoint and frame written)
+  130  interrupted: Ctrl-C, or SIGTERM while a run steps; a run stopped
+       in its steps writes a checkpoint first (vwsim run --resume goes on)
+
+\b
+Shell completion, for ~/.bashrc (zsh: zsh_source, fish: fish_source):
+  eval "$(_VWSIM_COMPLETE=bash_source vwsim)"
+"""
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]}, epilog=EXIT_CODES)
 @click.version_option(__version__, prog_name="vwsim")
 def main():
-    """vwsim: deformable vesicles wrapping rigid particles of any shape."""
+    """vwsim: deformable vesicles wrapping rigid particles of any shape.
+
+    Also runs as `python -m vwsim`.
+    """
+
+
+_SET_OPTION = click.option(
+    "--set", "overrides", metavar="SECTION.KEY=VALUE", multiple=True,
+    help="Override one case key (value read as TOML, else a bare string); repeatable.")
 
 
 @main.command()
 @click.argument("case_file", type=click.Path(dir_okay=False, path_type=Path))
+@_SET_OPTION
 @_reports_errors
-def validate(case_file: Path):
-    """Check CASE_FILE and print the resolved case (every default filled) as TOML."""
-    from vwsim.config import load_case
+def validate(case_file: Path, overrides: tuple[str, ...]):
+    """Check CASE_FILE and print the resolved case (every default filled) as TOML.
 
-    case = load_case(case_file)
+    An empty CASE_FILE (no keys) prints the defaults, with a warning on stderr: `vwsim run`
+    refuses it.
+    """
+    from vwsim.config import is_empty_case, load_case, parse_override
+
+    if is_empty_case(case_file):
+        click.echo(f"warning: {case_file}: case file is empty; these are the defaults "
+                   "(vwsim run refuses an empty case file)", err=True)
+    case = load_case(case_file, overrides=[parse_override(o) for o in overrides], allow_empty=True)
     click.echo(case.to_toml(), nl=False)
 
 
@@ -52,8 +89,10 @@ def mesh(case_file: Path, outdir: Path | None):
     """Build (and relax) the meshes of CASE_FILE, write them, and print their properties."""
     from vwsim.config import load_case
     from vwsim.geometry.build import build_case_meshes, mesh_report
+    from vwsim.resources import check_memory
 
     case = load_case(case_file)
+    check_memory(case)
     meshes = build_case_meshes(case, progress=lambda msg: click.echo(msg, err=True))
     outdir = outdir or Path("runs") / case.run.name / "meshes"
     paths = meshes.write(outdir)
@@ -67,15 +106,39 @@ def mesh(case_file: Path, outdir: Path | None):
 @click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/<run.name>).")
 @click.option("--resume", is_flag=True, help="Continue from OUTDIR/checkpoint.h5 (bit-identical).")
+@click.option("--overwrite", is_flag=True,
+              help="Clear the outputs of an earlier run in OUTDIR (frames included) and start afresh.")
+@_SET_OPTION
 @click.option("--steps", type=click.IntRange(min=1), default=None, help="Total step count (overrides run.steps).")
 @click.option("--quiet", is_flag=True, help="No progress output.")
 @_reports_errors
-def run(case_file: Path, outdir: Path | None, resume: bool, steps: int | None, quiet: bool):
-    """Simulate CASE_FILE; write case.toml, observables.csv, trajectory, checkpoint.h5, summary.json."""
-    from vwsim.run import run_case
+def run(case_file: Path, outdir: Path | None, resume: bool, overwrite: bool, overrides: tuple[str, ...],
+        steps: int | None, quiet: bool):
+    """Simulate CASE_FILE; write case.toml, observables.csv, trajectory, checkpoint.h5, summary.json.
 
+    A folder that already holds a run (summary.json or checkpoint.h5) is refused unless
+    --resume or --overwrite says what to do with it. --set overrides are applied before
+    the case is checked and are recorded in OUTDIR/case.toml.
+    """
+    from vwsim.config import load_case, parse_override
+    from vwsim.errors import ConfigError
+    from vwsim.io.outputs import clear_run_outputs, holds_run
+    from vwsim.resources import check_memory
+    from vwsim.run import run_case, run_lock
+
+    if resume and overwrite:
+        raise click.UsageError("--resume and --overwrite exclude each other")
+    case = load_case(case_file, overrides=[parse_override(o) for o in overrides])
+    check_memory(case)
+    outdir = outdir if outdir is not None else Path("runs") / case.run.name
+    if holds_run(outdir) and not (resume or overwrite):
+        raise ConfigError(str(outdir), "already holds a run (summary.json or checkpoint.h5): "
+                                       "--resume continues it, --overwrite replaces it")
+    if overwrite and outdir.is_dir():
+        with run_lock(outdir):  # not while another run writes there
+            clear_run_outputs(outdir, keep=(case_file,))
     progress, log = _progress_reporters(quiet)
-    result = run_case(case_file, outdir, resume=resume, steps=steps, progress=progress, log=log)
+    result = run_case(case, outdir, resume=resume, steps=steps, progress=progress, log=log)
     if not quiet:
         click.echo("", err=True)
     chi = result.summary["final"]["wrapping_fraction"]
