@@ -96,7 +96,8 @@ def test_overwrite_clears_the_old_run_frames_included_and_keeps_the_users_files(
     assert res.exit_code == 0, res.output
     assert list(read_observables(out / "observables.csv")["step"]) == [0, 20, 40]
     on_disk = sorted((out / "frames").glob("*.vtu"))
-    assert on_disk == sorted(p for _, _, p in read_frames(out)) and len(on_disk) == 2  # step 0 only
+    # steps 0 and 40 (a run writes its final state as a frame), vesicle and particle
+    assert on_disk == sorted(p for _, _, p in read_frames(out)) and len(on_disk) == 4
     assert json.loads((out / "summary.json").read_text())["steps"] == 40
     assert (out / "notes.txt").read_text() == "mine"
 
