@@ -43,6 +43,9 @@ CONFIGS = ROOT / "configs" / "paper"
 # rho is scaled with the edge length to keep the paper's rho/edge (0.01 at 10,242 vertices,
 # edge 0.038): at 2,562 vertices the paper's 0.01 pins the contact line (docs/adhesion.md).
 QUICK_BASE = {
+    "run.dt": 0.001,                 # the quick set's verdicts (make validate) were measured at Table 1's step
+    "run.settle_window": 0.0,        # and run to a fixed length
+    "run.stop_when_engulfed": False,
     "vesicle.vertices": 2562,
     "particle.vertices": 252,
     "adhesion.rho": 0.02,
@@ -58,7 +61,8 @@ FIGURES: dict[str, dict] = {
         "claim": "m_p/m_v = 1e-4 and 5e-4 reorient and reach chi ~ 0.8; 1e-3 keeps its "
                  "corner-attack pose and plateaus near chi ~ 0.55.",
         "columns": ["particle.mass_ratio", "chi_final", "chi_max", "rotation_angle", "axis_polar"],
-        "quick": {"base": {"run.steps": 100000}},
+        "quick": {"base": {"run.steps": 100000},
+                  "grid": {"particle.mass_ratio": [1e-4, 5e-4, 1e-3], "particle.rotation": ["newton"]}},
     },
     "fig6": {
         "title": "Figure 6: cube (corner) and rod (side, tip) on a spherical vesicle, kappa_v = 0",
@@ -67,6 +71,14 @@ FIGURES: dict[str, dict] = {
         "phase": ("adhesion.u_mod", "particle.orientation"),
         "quick": {"base": {"run.steps": 100000},
                   "grid": {"adhesion.u_mod": [2.0, 6.0, 8.0]}},
+    },
+    "fig6_paper_model": {
+        "title": "Figure 6's rods with the paper's membrane as printed (membrane.model = \"paper\")",
+        "claim": "as Figure 6: side-wise rods fully wrapped from u_mod 6, tip-wise from u_mod 8; "
+                 "partial at u_mod 2.",
+        "phase": ("adhesion.u_mod", "particle.orientation"),
+        "quick": {"base": {"run.steps": 100000},
+                  "grid": {"adhesion.u_mod": [6.0], "particle.orientation": ["side", "tip"]}},
     },
     "figS4_S5": {
         "title": "Figures S4 / S5: rod side-wise and tip-wise (the rod jobs of Figure 6)",

@@ -77,7 +77,9 @@ def test_table1_parameters(path):
     """Table 1 of the paper in every job of the figure files (configs/paper/fig4 is checked by its own tests)."""
     for case in _cases(path):
         run, ves, par, adh = case["run"], case["vesicle"], case["particle"], case["adhesion"]
-        assert run["dt"] == 0.001
+        # the full-size runs' measured step (docs/paper_choices.md, "Table 1"; Table 1 has 0.001)
+        assert run["dt"] == 0.002
+        assert run["settle_window"] == 200.0 and run["settle_tol"] == 0.01 and run["stop_when_engulfed"]
         assert ves["kappa_b"] == 0.01 and ves["kappa_a"] == 1.0
         assert math.isclose(ves["area"], 4 * math.pi)
         assert ves["kappa_v"] == (2.0 if ves["reduced_volume"] < 1 else 0.0)
@@ -90,7 +92,8 @@ def test_table1_parameters(path):
 
 def test_figure_specifics():
     fig5 = load_sweep(CONFIGS / "fig5_s2.toml")
-    assert sorted(j.case["particle"]["mass_ratio"] for j in fig5.jobs) == [1e-4, 5e-4, 1e-3]
+    assert sorted(j.case["particle"]["mass_ratio"] for j in fig5.jobs) == [1e-4, 1e-4, 5e-4, 5e-4, 1e-3, 1e-3]
+    assert {j.case["particle"]["rotation"] for j in fig5.jobs} == {"newton", "paper_eq12"}
     assert {j.case["vesicle"]["reduced_volume"] for j in fig5.jobs} == {0.65}
     assert all(j.case["run"]["steps"] * j.case["run"]["dt"] >= 999 for j in fig5.jobs)
     fig6 = load_sweep(CONFIGS / "fig6.toml")
@@ -100,6 +103,12 @@ def test_figure_specifics():
     # Figures S4/S5 are the rod jobs of Figure 6: the same job ids, so reproduce.py reuses them
     s45 = load_sweep(CONFIGS / "figS4_S5.toml")
     assert {j.job_id for j in s45.jobs} <= {j.job_id for j in fig6.jobs}
+    paper = load_sweep(CONFIGS / "fig6_paper_model.toml")
+    assert {j.case["membrane"]["model"] for j in paper.jobs} == {"paper"}
+    assert {(j.case["adhesion"]["u_mod"], j.case["particle"]["orientation"]) for j in paper.jobs} == \
+        {(u, o) for u in (2.0, 6.0, 10.0) for o in ("side", "tip")}
+    assert all(j.case["membrane"]["k_local_area"] == 0.0 and j.case["adhesion"]["vertex_area"] == "voronoi"
+               for j in paper.jobs)
     fig7 = load_sweep(CONFIGS / "fig7_s6.toml")
     assert {(j.case["particle"]["site"], j.case["adhesion"]["u_mod"]) for j in fig7.jobs} == \
         {(s, u) for s in ("waist", "north_pole") for u in (2.0, 4.0, 6.0, 8.0, 10.0)}
@@ -129,6 +138,7 @@ def test_quick_variants_validate(tmp_path):
                 assert j.case["vesicle"]["vertices"] <= 2562
                 assert j.case["particle"]["vertices"] <= 702
                 assert j.case["run"]["steps"] <= 100000
+                assert j.case["run"]["dt"] == 0.001 and j.case["run"]["settle_window"] == 0.0
     # the configs themselves are untouched by the derivation
     assert all(p.suffix == ".toml" and ".quick" not in p.name for p in FILES)
 
