@@ -13,6 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: $(STAMP)
+	$(BIN)/ruff check vwsim scripts tests
 	$(BIN)/python -m pytest -q -n 2
 
 QUICKSTART := runs/quickstart

@@ -354,7 +354,7 @@ def main(argv=None) -> int:
     final = {}
     for start, v, mirror in cases:
         r_sph = spheroid_ratio_for(v, prolate=(start == "prolate"))
-        print(f"\n{start} branch, v = {v} ({'mirror-symmetric, even modes' if mirror else 'all modes, closure constrained'});"
+        print(f"\n{start} branch, v = {v} ({'mirror-symmetric, even modes' if mirror else 'all modes, closure constrained'});"  # noqa: E501 (one report line)
               f" spheroid of the same v: c/a = {r_sph:.6f}, E/8pi kappa = {spheroid_energy(1.0, r_sph):.6f}")
         print("  modes   E/8pi kappa        v              closure   x > 0   pole gap   converged")
         for n, r in branch(v, mirror, start, ns):

@@ -437,7 +437,7 @@ def bench_size(nv: int, nps: list[int], log) -> dict:
     """Everything measured at one vesicle size: whole steps for each Np and scheme at 1 and 2
     threads, parts at Np = 702."""
     from vwsim.dynamics.simulation import Simulation
-    from vwsim.geometry.build import build_case_meshes
+    from vwsim.assemble import build_case_meshes
 
     out = {"nv": nv, "by_np": {}, "parts": None}
     for np_ in nps:
@@ -628,7 +628,7 @@ def child_start(nv: int, np_: int) -> dict:
 
     from vwsim.config import case_from_dict
     from vwsim.dynamics.simulation import Simulation
-    from vwsim.geometry.build import build_case_meshes
+    from vwsim.assemble import build_case_meshes
     from vwsim.run import run_case  # noqa: F401
     mark("import")
     case = case_from_dict(bench_case_dict(nv, np_))
@@ -670,7 +670,7 @@ def child_start_profile(nv: int, np_: int) -> dict:
               ("closest_point.py", "build_mesh_query"): "build_mesh_query (run's cache misses + uncached rebuild)",
               ("build.py", "cached_mesh_query"): "vertex_to_surface query structure via cached_mesh_query",
               ("placement.py", "place_particle"): "place_particle",
-              ("build.py", "_cached"): "mesh cache reads (np.load)",
+              ("cache.py", "cached_arrays"): "mesh cache reads (np.load)",
               ("frames.py", "write"): "first VTU frame", ("checkpoint.py", "write_checkpoint"): "first checkpoint"}
     out = {}
     for (fname, _line, func), (_cc, _nc, _tt, ct, _callers) in st.stats.items():
@@ -682,7 +682,7 @@ def child_start_profile(nv: int, np_: int) -> dict:
 
 def child_prebuild(n_nv: int, *nvs_nps: int) -> dict:
     """Build (or load) every case's meshes, so that the start measurement reads them from the mesh cache."""
-    from vwsim.geometry.build import build_case_meshes
+    from vwsim.assemble import build_case_meshes
 
     half = n_nv  # nvs_nps: the n_nv vesicle sizes, then the particle sizes
     t0 = time.perf_counter()
@@ -1403,7 +1403,7 @@ def main(argv=None):
     # profile and dispatch at the target size
     if 10242 in nvs:
         from vwsim.dynamics.simulation import Simulation
-        from vwsim.geometry.build import build_case_meshes
+        from vwsim.assemble import build_case_meshes
 
         case = bench_case(10242, 702)
         sim = Simulation.from_case(case, build_case_meshes(case))

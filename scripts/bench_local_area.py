@@ -290,7 +290,7 @@ def main():
     parser.add_argument("--no-timing", action="store_true", help="only the exactness check")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
-    print(f"numba {numba.__version__}, numpy {np.__version__}; NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'unset')}"
+    print(f"numba {numba.__version__}, numpy {np.__version__}; NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'unset')}"  # noqa: E501 (one report line)
           f" (these kernels are serial); load average at start: {os.getloadavg()[0]:.2f}")
     ok = True
     print(f"\nExactness against the previous kernels (tolerance {TOLERANCE:g}):\n")
@@ -316,7 +316,7 @@ def main():
         for name, (med, lo, hi) in results[nv].items():
             print(f"  {name:56s} {med:7.3f} [{lo:.3f}, {hi:.3f}]")
         r = results[nv]
-        print(f"  speed-up: local area {r['before: local area (previous kernel)'][0] / r['after: _local_area_energy_forces'][0]:.2f}x")
+        print(f"  speed-up: local area {r['before: local area (previous kernel)'][0] / r['after: _local_area_energy_forces'][0]:.2f}x")  # noqa: E501 (one report line)
     print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
     raise SystemExit(0 if ok else 1)
 

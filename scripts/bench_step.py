@@ -32,7 +32,7 @@ import numba  # noqa: E402
 
 import bench  # noqa: E402
 from vwsim.dynamics.simulation import Simulation  # noqa: E402
-from vwsim.geometry.build import build_case_meshes  # noqa: E402
+from vwsim.assemble import build_case_meshes  # noqa: E402
 
 
 def main():

@@ -50,7 +50,7 @@ def main() -> None:
           f"(d < {args.band:g} rho), {len(ring)} in the next ring, mean edge {lengths.mean():.4f}")
     print(f"next ring distance from the particle: min {d[ring].min():.4f}, median {np.median(d[ring]):.4f}, "
           f"max {d[ring].max():.4f}")
-    print(f"median force towards the particle on the next ring: membrane {np.median((membrane[ring] * towards).sum(1)):+.2e}, "
+    print(f"median force towards the particle on the next ring: membrane {np.median((membrane[ring] * towards).sum(1)):+.2e}, "  # noqa: E501 (one report line)
           f"adhesion {np.median((adhesion[ring] * towards).sum(1)):+.2e}")
 
 

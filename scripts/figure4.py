@@ -44,7 +44,6 @@ import copy
 import csv
 import json
 import math
-import os
 import shutil
 import subprocess
 import sys
@@ -181,7 +180,7 @@ def engulfment_mesh(side: str, chi0: float, runs: Path):
     import meshio
 
     from vwsim.dynamics.simulation import Simulation
-    from vwsim.geometry.build import build_case_meshes
+    from vwsim.assemble import build_case_meshes
     from vwsim.geometry.rotation import quat_to_matrix, rotation_between
     from vwsim.io.observables import read_observables
 
@@ -333,7 +332,7 @@ def window_summary(job: Path) -> dict | None:
         "n_vesicle": int(summary.get("n_vesicle_vertices", case["vesicle"].get("vertices", 0))),
         "n_particle": int(summary.get("n_particle_vertices", case["particle"]["vertices"])),
         "cutoff": summary.get("adhesion_cutoff", float("nan")),
-        "chi": float(chi[q4].mean()), "chi_std": float(chi[q4].std()), "chi_drift": float(chi[q4].mean() - chi[q3].mean()),
+        "chi": float(chi[q4].mean()), "chi_std": float(chi[q4].std()), "chi_drift": float(chi[q4].mean() - chi[q3].mean()),  # noqa: E501 (one report line)
         "E_bend": float(bend[q4].mean()), "E_bend_std": float(bend[q4].std()),
         "E_bend_drift": float(bend[q4].mean() - bend[q3].mean()),
         "E_total": float(total[q4].mean()), "E_total_std": float(total[q4].std()),
@@ -376,7 +375,7 @@ def write_results(rows: list[dict], outdir: Path) -> None:
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["status"].startswith("unstable") and math.isnan(r["chi"]):
-            lines.append(f"| {r['side']} | {r['scheme']} | {r['chi0']:.2f} | -- | **no** | -- | -- | -- | -- | -- | -- | "
+            lines.append(f"| {r['side']} | {r['scheme']} | {r['chi0']:.2f} | -- | **no** | -- | -- | -- | -- | -- | -- | "  # noqa: E501 (one report line)
                          f"{r['min_angle_deg']:.1f} | {r['t']:.2f} | {r['status']} |")
             continue
         lines.append(

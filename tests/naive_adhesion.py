@@ -169,7 +169,8 @@ def midpoint_energy(d, areas, edges, U, rho, r_switch, r_cut):
         if d[i] < r_cut and d[j] < r_cut:
             m = 0.5 * (d[i] + d[j])
             morse = U * (np.exp(-2.0 * m / rho) - 2.0 * np.exp(-m / rho))
-            energy += (areas[i] + areas[j]) / 12.0 * morse * switch(d[i], r_switch, r_cut) * switch(d[j], r_switch, r_cut)
+            energy += (areas[i] + areas[j]) / 12.0 * morse * switch(d[i], r_switch, r_cut) * switch(d[j], r_switch,
+                                                                                                    r_cut)
     return energy
 
 

@@ -723,11 +723,11 @@ def test_edge_midpoints_derive_the_edges_from_the_faces_when_not_given():
 
 
 def test_the_disk_cached_surface_query_is_the_built_one_and_is_reused(monkeypatch):
-    """vwsim.geometry.build.cached_mesh_query: every array equal to build_mesh_query's, the
+    """vwsim.geometry.query_cache.cached_mesh_query: every array equal to build_mesh_query's, the
     second call reads the cache (no rebuild), and an AdhesionModel given it gives the same
     energy and forces bit for bit."""
     import vwsim.geometry.closest_point as cp
-    from vwsim.geometry.build import cached_mesh_query
+    from vwsim.geometry.query_cache import cached_mesh_query
 
     V, F = box()
     fresh = build_mesh_query(V, F, CUTOFF)

@@ -375,13 +375,13 @@ def test_machine_memory_is_read_from_proc_meminfo():
 def test_a_vesicle_too_large_for_the_machine_exits_2_before_building(tmp_path, monkeypatch, command):
     import vwsim.resources
 
-    import vwsim.geometry.build
+    import vwsim.assemble
 
     def no_build(*args, **kwargs):  # without the check the test fails here, not after minutes of meshing
         raise AssertionError("the meshes were built")
 
     monkeypatch.setattr(vwsim.resources, "machine_memory_bytes", lambda: 8 * 2**30)
-    monkeypatch.setattr(vwsim.geometry.build, "build_case_meshes", no_build)
+    monkeypatch.setattr(vwsim.assemble, "build_case_meshes", no_build)
     case = tmp_path / "big.toml"
     case.write_text(f"[vesicle]\nvertices = {10 * 4**12 + 2}\n")
     out = tmp_path / "out"

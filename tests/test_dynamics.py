@@ -15,7 +15,7 @@ import pytest
 
 from vwsim.config import case_from_dict
 from vwsim.dynamics.simulation import Simulation
-from vwsim.geometry.build import build_case_meshes, build_particle_mesh
+from vwsim.assemble import build_case_meshes, build_particle_mesh
 from vwsim.geometry.mass import mass_properties
 from vwsim.geometry.rotation import quat_from_axis_angle, quat_mul, quat_to_matrix
 
@@ -398,7 +398,7 @@ def test_edge_flips_at_finite_temperature_do_not_pump_energy():
     a move that keeps the Boltzmann distribution changes the energy by zero on average, so the
     mean energy change of the flip sweeps must be within 3 standard errors of 0.
 
-    At kT > 0 Simulation.flip_edges makes Metropolis flips (vwsim.geometry.mc_flips). Measured:
+    At kT > 0 Simulation.flip_edges makes Metropolis flips (vwsim.dynamics.mc_flips). Measured:
     +4.7e-5 +- 8.8e-5 per pass (0.09 +- 0.18 kT, 750 passes, 23 flips each). The Delaunay
     sweep it replaced there applied every flip whatever its energy change and pumped
     +3.4e-4 +- 0.6e-4 per sweep (~0.7 kT, 274 sweeps)."""

@@ -28,7 +28,7 @@ f4 = _load()
 @pytest.mark.parametrize("side,chi0", [(side, c) for side, cs in f4.NECK_WINDOWS.items() for c in cs])
 def test_neck_window_meshes_start_at_their_chi0_on_a_sound_mesh(side, chi0):
     from vwsim.dynamics.simulation import Simulation
-    from vwsim.geometry.build import build_case_meshes
+    from vwsim.assemble import build_case_meshes
 
     case = f4.window_case(side, f4.mesh_path(side, chi0))
     sim = Simulation.from_case(case, build_case_meshes(case))

@@ -51,7 +51,10 @@ def test_free_rotor_matches_torque_free_euler_equations():
     y = np.concatenate([q0, L0])
     h = 1e-3
     for _ in range(2000):
-        k1 = rhs(y); k2 = rhs(y + h / 2 * k1); k3 = rhs(y + h / 2 * k2); k4 = rhs(y + h * k3)
+        k1 = rhs(y)
+        k2 = rhs(y + h / 2 * k1)
+        k3 = rhs(y + h / 2 * k2)
+        k4 = rhs(y + h * k3)
         y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     q, L = q0.copy(), L0.copy()
     for _ in range(2000):
@@ -101,11 +104,15 @@ def test_translational_drag_decays_velocity_exactly():
 def test_velocity_verlet_harmonic_oscillator_energy_error_is_second_order():
     errs = []
     for dt in (0.02, 0.01):
-        x = np.array([[1.0, 0.0, 0.0]]); v = np.zeros((1, 3)); k = 4.0
+        x = np.array([[1.0, 0.0, 0.0]])
+        v = np.zeros((1, 3))
+        k = 4.0
         f = -k * x
         worst = 0.0
         for _ in range(int(10 / dt)):
-            kick(v, f, 1.0, dt / 2); drift(x, v, dt / 2); drift(x, v, dt / 2)
+            kick(v, f, 1.0, dt / 2)
+            drift(x, v, dt / 2)
+            drift(x, v, dt / 2)
             f = -k * x
             kick(v, f, 1.0, dt / 2)
             worst = max(worst, abs(0.5 * (v ** 2).sum() + 0.5 * k * (x ** 2).sum() - 2.0) / 2.0)
@@ -122,7 +129,9 @@ def test_torque_kick_is_body_frame_transform():
 
 
 def test_constant_torque_spins_up_in_the_right_sense():
-    q = np.array([1.0, 0.0, 0.0, 0.0]); L = np.zeros(3); dt = 0.001
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    L = np.zeros(3)
+    dt = 0.001
     for _ in range(1000):
         torque_kick(q, L, np.array([0.0, 0.0, 1.0]), dt / 2)
         free_rotor(q, L, INERTIA, dt)
@@ -143,7 +152,8 @@ def test_angular_velocity_round_trip():
 def test_quaternion_helpers():
     rng = np.random.default_rng(3)
     for _ in range(20):
-        q = rng.normal(size=4); q /= np.linalg.norm(q)
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
         q = q if q[0] >= 0 else -q
         R = quat_to_matrix(q)
         assert np.allclose(R @ R.T, np.eye(3), atol=1e-14) and np.linalg.det(R) == pytest.approx(1)

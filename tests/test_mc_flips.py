@@ -1,4 +1,4 @@
-"""Metropolis edge flips at kT > 0 (vwsim.geometry.mc_flips): the local energy change is the
+"""Metropolis edge flips at kT > 0 (vwsim.dynamics.mc_flips): the local energy change is the
 exact change of the logged energy, the move samples the Boltzmann distribution over
 triangulations, the guard is a property of states, and the topology stays valid."""
 import math
@@ -11,9 +11,9 @@ from scipy.spatial import ConvexHull
 from vwsim.config import case_from_dict
 from vwsim.dynamics.simulation import Simulation
 from vwsim.errors import MeshError
-from vwsim.geometry.build import build_case_meshes
+from vwsim.assemble import build_case_meshes
 from vwsim.geometry.checks import check_mesh
-from vwsim.geometry.mc_flips import adhesion_flip_terms, flip_energy_change, mc_flip_topology
+from vwsim.dynamics.mc_flips import adhesion_flip_terms, flip_energy_change, mc_flip_topology
 from vwsim.geometry.topology import build_topology
 from vwsim.physics.adhesion import AdhesionModel
 from vwsim.physics.local_area import uniform_reference_areas, vertex_areas

@@ -57,7 +57,7 @@ def test_nothing_marked_changes_nothing_and_bad_marks_are_refused():
 
 def test_a_refined_case_carries_reference_areas_that_sum_to_the_area_target():
     from vwsim.config import case_from_dict
-    from vwsim.geometry.build import build_case_meshes
+    from vwsim.assemble import build_case_meshes
     from vwsim.physics.local_area import vertex_areas
 
     case = case_from_dict({"vesicle": {"vertices": 642}, "particle": {"shape": "sphere", "radius": 0.2,

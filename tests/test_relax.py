@@ -5,7 +5,7 @@ from click.testing import CliRunner
 
 from vwsim.cli import main
 from vwsim.config import case_from_dict
-from vwsim.geometry.build import build_case_meshes, needs_relaxation
+from vwsim.assemble import build_case_meshes, needs_relaxation
 from vwsim.geometry.kernels import enclosed_volume, total_area
 
 
@@ -37,7 +37,8 @@ def test_relaxed_shape_has_the_target_reduced_volume(cache, shape, v):
 
 def test_relax_false_keeps_the_starting_shape(cache):
     case = case_from_dict({"vesicle": {"shape": "biconcave", "vertices": 162, "reduced_volume": 0.65,
-                                       "kappa_v": 2.0, "relax": False}, "particle": {"shape": "sphere", "vertices": 42}})
+                                       "kappa_v": 2.0, "relax": False}, "particle": {"shape": "sphere",
+                                                                                     "vertices": 42}})
     assert not needs_relaxation(case)
     assert not build_case_meshes(case).relaxed
 
@@ -61,14 +62,16 @@ def test_mesh_command_reports_relaxed_shape(cache, tmp_path):
 def test_a_change_to_the_mesh_code_is_a_cache_miss(cache, monkeypatch):
     """The cache key holds a digest of the mesh-building code: a mesh cached by other code
     (an older builder with the same version number) is not served."""
-    import vwsim.geometry.build as build
+    import vwsim.assemble as build
 
     case = case_from_dict({"vesicle": {"vertices": 162}})
     build.build_vesicle_mesh(case)
     before = sorted(p.name for p in cache.glob("vesicle-*.npz"))
     build.build_vesicle_mesh(case)
     assert sorted(p.name for p in cache.glob("vesicle-*.npz")) == before  # a hit: nothing new
-    monkeypatch.setattr(build, "code_digest", lambda: "other code")
+    import vwsim.cache
+
+    monkeypatch.setattr(vwsim.cache, "code_digest", lambda: "other code")
     build.build_vesicle_mesh(case)
     after = sorted(p.name for p in cache.glob("vesicle-*.npz"))
     assert len(after) == len(before) + 1

@@ -210,7 +210,7 @@ def _naive_max_dihedral_deg(x, faces):
 def test_max_dihedral_is_the_largest_angle_between_neighbouring_faces_and_sees_a_fold(tmp_path):
     from vwsim.config import load_case
     from vwsim.dynamics.simulation import Simulation
-    from vwsim.geometry.build import build_case_meshes
+    from vwsim.assemble import build_case_meshes
 
     case = load_case(write_case(tmp_path))
     sim = Simulation.from_case(case, build_case_meshes(case))

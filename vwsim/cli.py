@@ -88,7 +88,7 @@ def validate(case_file: Path, overrides: tuple[str, ...]):
 def mesh(case_file: Path, outdir: Path | None):
     """Build (and relax) the meshes of CASE_FILE, write them, and print their properties."""
     from vwsim.config import load_case
-    from vwsim.geometry.build import build_case_meshes, mesh_report
+    from vwsim.assemble import build_case_meshes, mesh_report
     from vwsim.resources import check_memory
 
     case = load_case(case_file)

@@ -27,13 +27,36 @@ else:  # pragma: no cover
 from vwsim.errors import ConfigError
 
 VESICLE_SHAPES = ("sphere", "prolate", "oblate", "biconcave")
-PARTICLE_SHAPES = ("sphere", "cube", "rod", "rounded_cube", "bowl", "tetrahedron")
+PARTICLE_DEFAULTS: dict[str, dict[str, float | int | str]] = {
+    "sphere": {"radius": 0.3},
+    "cube": {"R_p": 0.2, "n": 6},
+    "rod": {"a": 0.15, "b": 0.3, "n": 6},
+    "rounded_cube": {"edge": 0.6, "radius": 0.2, "edge_is": "overall"},
+    "bowl": {"a": 0.33, "c": 0.24, "D_max": 0.27, "R_bowl": 0.33},
+    "tetrahedron": {"edge": 0.6, "radius": 0.05, "edge_is": "overall"},
+}
+"""The paper's shape parameters (Sec. 2.2). ``vertices`` is not among them: it is the
+separate argument of ``build_particle`` (default ``DEFAULT_VERTICES``)."""
+
+PARTICLE_SHAPES = tuple(PARTICLE_DEFAULTS)
 SCHEMES = ("vertex_to_surface", "vertex_to_vertex", "analytic_sphere")
 VERTEX_AREAS = ("reference", "voronoi", "barycentric")  # adhesion vertex weight A_i (docs/adhesion.md)
 QUADRATURES = ("auto", "edge_midpoints", "vertices")  # adhesion quadrature (docs/adhesion.md)
 BOND_SIGNS = ("one_ring", "vertex_normal")  # vertex_to_vertex inside test (docs/adhesion.md)
 SITES = ("north_pole", "south_pole", "waist", "dimple")
 ORIENTATIONS = ("corner", "face", "edge", "tip", "side", "rim", "concave", "convex", "identity")
+SHAPE_ORIENTATIONS = {
+    "cube": ("corner", "face", "edge"), "rounded_cube": ("corner", "face", "edge"), "rod": ("tip", "side"),
+    "bowl": ("concave", "face", "convex", "rim"), "tetrahedron": ("corner", "face", "edge"),
+    "sphere": ORIENTATIONS[:-1],
+}
+"""The orientation names each built-in shape defines (vwsim.geometry.placement.BODY_DIRECTIONS
+gives their directions); ``identity`` is valid for every shape and for mesh files."""
+
+
+def orientation_names(shape: str) -> tuple[str, ...]:
+    """The orientation names valid for a particle shape (a mesh file: only ``identity``)."""
+    return SHAPE_ORIENTATIONS.get(shape, ()) + ("identity",)
 MOBILITY = ("all", "none", "translation", "rotation")
 ROTATIONS = ("newton", "paper_eq12")  # particle rotation law (docs/dynamics.md)
 MEMBRANE_MODELS = ("vwsim", "paper")  # membrane.model (docs/mesh_upkeep.md)
@@ -435,8 +458,6 @@ _PARTICLE_COMMON = _fields(ParticleConfig) - {"params"}
 
 def particle_defaults(shape: str) -> dict:
     """The paper's default shape parameters for a built-in particle shape."""
-    from vwsim.geometry.particle import PARTICLE_DEFAULTS
-
     return dict(PARTICLE_DEFAULTS.get(shape, {}))
 
 
@@ -452,8 +473,6 @@ def default_orientation(shape: str) -> str:
 
 def _orientation(sec: dict, shape: str) -> str:
     """particle.orientation: a name the shape defines (checked here, not first after meshing)."""
-    from vwsim.geometry.placement import orientation_names
-
     name = _choice("particle.orientation", sec.get("orientation", default_orientation(shape)), ORIENTATIONS)
     valid = orientation_names(shape if shape in PARTICLE_SHAPES else "file")
     if name not in valid and "quaternion" not in sec:
@@ -534,7 +553,8 @@ def _parse_adhesion(sec: dict, membrane: MembraneConfig) -> AdhesionConfig:
                           "'reference' weights need membrane.k_local_area > 0 (without the local area "
                           "constraint vertices crowd onto the particle and chi exceeds 1); use 'voronoi'")
     if quadrature == "edge_midpoints" and vertex_area != "reference":
-        raise ConfigError("adhesion.quadrature", f"'edge_midpoints' needs vertex_area = 'reference', got {vertex_area!r}")
+        raise ConfigError("adhesion.quadrature",
+                          f"'edge_midpoints' needs vertex_area = 'reference', got {vertex_area!r}")
     return AdhesionConfig(
         scheme=_choice("adhesion.scheme", sec.get("scheme", d.scheme), SCHEMES),
         u_mod=_number("adhesion.u_mod", sec.get("u_mod", d.u_mod), ge=0),

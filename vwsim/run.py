@@ -22,7 +22,6 @@ import json
 import math
 import os
 import signal
-import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -30,6 +29,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from vwsim.cache import write_text_atomic
 from vwsim.config import Case, load_case
 from vwsim.errors import ConfigError, UnstableSimulationError
 
@@ -96,9 +96,7 @@ def _configure_threads(threads: int) -> int:
 
 
 def _write_json_atomic(path: Path, data: dict) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(data, indent=2) + "\n")
 
 
 def run_case(source: str | Path | Mapping | Case, outdir: str | Path | None = None, *, resume: bool = False,
@@ -241,7 +239,7 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
                     sim.step_count >= cfg.steps or _stopped_early(summary, cfg)):
                 return RunResult(outdir, "completed", sim.step_count, summary)
     if sim is None:
-        from vwsim.geometry.build import build_case_meshes
+        from vwsim.assemble import build_case_meshes
 
         sim = Simulation.from_case(case, build_case_meshes(case, progress=log))
     start_step = sim.step_count

@@ -44,7 +44,8 @@ def _pyplot():
 
 
 def _unit(dim: str, units: str) -> str:
-    return {"tau": "τ", "l0": "l₀", "sim": "sim. units", "um": "µm"}.get(UNIT_LABELS[units][dim], UNIT_LABELS[units][dim])
+    return {"tau": "τ", "l0": "l₀", "sim": "sim. units", "um": "µm"}.get(UNIT_LABELS[units][dim],
+                                                                         UNIT_LABELS[units][dim])
 
 
 # ---------------------------------------------------------------------------

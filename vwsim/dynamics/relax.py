@@ -112,9 +112,9 @@ def _fire(model, x, topology, force_tol, max_iterations, dt_max, flip_every):
 
 
 def relax_vesicle_cached(case, V, F) -> tuple[np.ndarray, np.ndarray, float]:
-    """relax_vesicle through the mesh cache of vwsim.geometry.build."""
+    """relax_vesicle through the mesh cache (vwsim.cache)."""
     from vwsim import __version__
-    from vwsim.geometry.build import _cached
+    from vwsim.cache import cached_arrays
 
     ves, mem = case.vesicle, case.membrane
     digest = hashlib.sha256(np.ascontiguousarray(V).tobytes() + np.ascontiguousarray(F).tobytes()).hexdigest()
@@ -126,5 +126,5 @@ def relax_vesicle_cached(case, V, F) -> tuple[np.ndarray, np.ndarray, float]:
         res = relax_vesicle(case, V, F)
         return {"vertices": res.vertices, "faces": res.faces, "volume_target": np.array(res.volume_target)}
 
-    m = _cached("relaxed", payload, build)
+    m = cached_arrays("relaxed", payload, build)
     return m["vertices"], m["faces"], float(m["volume_target"])

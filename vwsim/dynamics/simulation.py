@@ -37,10 +37,10 @@ from vwsim.dynamics.integrators import (body_angular_momentum, closing_kick, kic
                                         paper_eq12_rotation, particle_close, particle_open,
                                         rotational_kinetic_energy, vertex_open)
 from vwsim.errors import CheckpointError, UnstableSimulationError
-from vwsim.geometry.build import cached_mesh_query
+from vwsim.geometry.query_cache import cached_mesh_query
 from vwsim.geometry.coverage import COVERAGE_EDGES, coverage, is_engulfed, particle_vertex_areas
 from vwsim.geometry.flips import flip_topology
-from vwsim.geometry.mc_flips import adhesion_flip_terms, mc_flip_topology
+from vwsim.dynamics.mc_flips import adhesion_flip_terms, mc_flip_topology
 from vwsim.geometry.quality import mesh_quality
 from vwsim.geometry.rotation import euler_vector_angles, quat_mul, quat_to_matrix
 from vwsim.geometry.topology import Topology, build_topology
@@ -168,7 +168,7 @@ class Simulation:
 
     @classmethod
     def from_case(cls, case: Case, meshes) -> "Simulation":
-        """A fresh simulation from the case's built meshes (vwsim.geometry.build.CaseMeshes)."""
+        """A fresh simulation from the case's built meshes (vwsim.assemble.CaseMeshes)."""
         return cls(case, meshes.vesicle_vertices, meshes.vesicle_faces, meshes.particle_body_vertices,
                    meshes.particle_faces, meshes.mass.principal_moments, meshes.mass.mass,
                    meshes.center, meshes.quaternion, volume_target=meshes.volume_target,
@@ -308,7 +308,7 @@ class Simulation:
         """One flip call between steps; returns the number of edges flipped.
 
         kT == 0: the Delaunay sweep of vwsim.geometry.flips (the deterministic model).
-        kT > 0: a Metropolis pass of vwsim.geometry.mc_flips, accepting each flip with
+        kT > 0: a Metropolis pass of vwsim.dynamics.mc_flips, accepting each flip with
         min(1, exp(-dE / kT)), dE the exact change of e_potential (membrane terms, and the
         adhesion and umbrella terms when E_adh depends on the triangulation), so the flips
         keep the Boltzmann distribution; its random numbers come from self.rng.

@@ -243,7 +243,7 @@ def _flip_sweeps(vertices, faces, edges, edge_faces, edge_opposite, face_edges, 
                 continue
             if _cot_at(vertices, o0, i, j) + _cot_at(vertices, o1, j, i) >= -tol:
                 continue
-            f0, f1 = edge_faces[e, 0], edge_faces[e, 1]
+            f0 = edge_faces[e, 0]
             if o0 == o1 or _joined(faces, face_edges, edge_faces, o0, f0, o1):
                 duplicate += 1
                 continue

@@ -28,22 +28,11 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from vwsim._numba import jit
+from vwsim.config import PARTICLE_DEFAULTS, PARTICLE_SHAPES  # noqa: F401 (the vocabulary, re-exported)
 from vwsim.geometry.checks import check_mesh, load_mesh, point_triangle_offset
 from vwsim.geometry.vesicle import (SurfaceMap, fibonacci_sphere, icosphere, is_icosphere_count, mesh_surface,
                                     radial_map)
 
-PARTICLE_DEFAULTS: dict[str, dict[str, float | int | str]] = {
-    "sphere": {"radius": 0.3},
-    "cube": {"R_p": 0.2, "n": 6},
-    "rod": {"a": 0.15, "b": 0.3, "n": 6},
-    "rounded_cube": {"edge": 0.6, "radius": 0.2, "edge_is": "overall"},
-    "bowl": {"a": 0.33, "c": 0.24, "D_max": 0.27, "R_bowl": 0.33},
-    "tetrahedron": {"edge": 0.6, "radius": 0.05, "edge_is": "overall"},
-}
-"""The paper's shape parameters (Sec. 2.2). ``vertices`` is not among them: it is the
-separate argument of ``build_particle`` (default ``DEFAULT_VERTICES``)."""
-
-PARTICLE_SHAPES = tuple(PARTICLE_DEFAULTS)
 
 DEFAULT_VERTICES = {"sphere": 642, "cube": 702, "rod": 702, "rounded_cube": 702, "bowl": 702, "tetrahedron": 702}
 """Sphere: three icosahedron subdivisions (paper, Sec. 2.2); others: the paper's N_p = 702."""
@@ -235,7 +224,8 @@ def build_particle(shape: str, vertices: int | None = None, **params) -> tuple[n
     ``vertices`` (default ``DEFAULT_VERTICES``) is met exactly. The vertices of a
     built-in shape are generated on the smooth surface and then moved along their normals
     by ``secant_offset`` (so the mesh approximates the solid, not an inscribed polyhedron;
-    no rescaling to a known volume). The result passes ``check_mesh``. Raises ValueError for bad shapes, parameters or counts.
+    no rescaling to a known volume). The result passes ``check_mesh``. Raises ValueError for bad
+    shapes, parameters or counts.
     """
     if shape == "file":
         if set(params) != {"path"}:

@@ -31,6 +31,7 @@ import math
 import numpy as np
 
 from vwsim._numba import jit
+from vwsim.config import SHAPE_ORIENTATIONS, orientation_names  # noqa: F401 (re-exported)
 from vwsim.geometry.checks import FaceGrid, cell_range, triangle_triangle_distance, volume_centroid
 from vwsim.geometry.rotation import quat_from_matrix as quaternion_from_matrix
 from vwsim.geometry.rotation import quat_to_matrix
@@ -61,9 +62,8 @@ BODY_DIRECTIONS: dict[str, dict[str, tuple[tuple[float, float, float], tuple[flo
 sphere accepts every name (all give the same pose)."""
 
 
-def orientation_names(shape: str) -> tuple[str, ...]:
-    """The orientation names valid for a particle shape (a file: only ``identity``)."""
-    return tuple(BODY_DIRECTIONS.get(shape, {})) + ("identity",)
+if {s: tuple(d) for s, d in BODY_DIRECTIONS.items()} != SHAPE_ORIENTATIONS:  # pragma: no cover
+    raise ImportError("BODY_DIRECTIONS and vwsim.config.SHAPE_ORIENTATIONS name different orientations")
 
 
 def _unit(v) -> np.ndarray:

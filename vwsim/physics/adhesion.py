@@ -344,7 +344,8 @@ def _assemble_midpoints(x, fixed_area, nb_ptr, nb_idx, dist, contacts, grad, n_c
 
 
 @jit
-def _assemble(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, dist, contacts, grad, n_contact, closest, c, U, rho, r_s, r_c,
+def _assemble(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, dist, contacts, grad, n_contact,
+              closest, c, U, rho, r_s, r_c,
               umb_k, umb_chi0, area_p, forces):
     """Energy and exact forces from the contacts (dist < r_c) and their grad_x d (compact).
 
@@ -397,12 +398,14 @@ def _assemble(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, dis
 
 
 @jit
-def _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body, n_body, c, R, U, rho, r_s,
+def _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body,
+            n_body, c, R, U, rho, r_s,
             r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
     """_lab_contacts then _assemble; returns (E_adh, E_umb, n_contact, F_p, tau)."""
     contacts, grad, n_contact = _lab_contacts(near, n_near, d_near, body, q_body, n_body, c, R, r_c, dist,
                                               closest)
-    energy, energy_umb, force_p, torque = _assemble(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, dist, contacts, grad,
+    energy, energy_umb, force_p, torque = _assemble(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx,
+                                                    dist, contacts, grad,
                                                     n_contact, closest, c, U, rho, r_s, r_c, umb_k, umb_chi0,
                                                     area_p, forces)
     return energy, energy_umb, n_contact, force_p, torque
@@ -412,9 +415,11 @@ def _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near,
 
 
 @jit
-def _vertex_to_surface(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, c, R, sphere_centre, sphere_radius, tri, tri_centre,
+def _vertex_to_surface(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, c, R, sphere_centre,
+                       sphere_radius, tri, tri_centre,
                        tri_radius, normals, planes, near_origin, near_h, near_shape, near_start, near_items,
-                       near_side, origin, h, shape, start, items, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest):
+                       near_side, origin, h, shape, start, items, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces,
+                       dist, closest):
     """Signed closest-point distances to the particle mesh (queried in the body frame)."""
     nv = x.shape[0]
     lab_centre = _to_lab(sphere_centre, c, R)
@@ -433,7 +438,8 @@ def _vertex_to_surface(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb
         if d_near[m] == 0.0:
             n_body[m, 0], n_body[m, 1], n_body[m, 2] = (normals[face[m], feat[m], 0], normals[face[m], feat[m], 1],
                                                         normals[face[m], feat[m], 2])
-    return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body, n_body, c, R, U, rho,
+    return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body,
+                   n_body, c, R, U, rho,
                    r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest)
 
 
@@ -461,7 +467,8 @@ def _bond_inside(px, py, pz, j, pverts, pnormals, one_ring, ptri, pfeat, pvf_ptr
 
 
 @jit
-def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, c, R, sphere_centre, sphere_radius, pverts, pnormals,
+def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, c, R, sphere_centre,
+                      sphere_radius, pverts, pnormals,
                       one_ring, ptri, pfeat, pvf_ptr, pvf_idx, origin, h, shape, start, items, U, rho, r_s, r_c, umb_k,
                       umb_chi0, area_p, forces, dist, closest):
     """Mutual-nearest vertex bonds (paper's Appendix), re-identified at every call; the sign
@@ -539,12 +546,14 @@ def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_
             d_near[m] = -bond[m] if inside[m] == 1 else bond[m]
             q_body[m, 0], q_body[m, 1], q_body[m, 2] = pverts[j, 0], pverts[j, 1], pverts[j, 2]
             n_body[m, 0], n_body[m, 1], n_body[m, 2] = pnormals[j, 0], pnormals[j, 1], pnormals[j, 2]
-    return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body, n_body, c, R, U, rho,
+    return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body,
+                   n_body, c, R, U, rho,
                    r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest)
 
 
 @jit
-def _analytic_sphere(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, c, radius, U, rho, r_s, r_c, umb_k, umb_chi0, area_p,
+def _analytic_sphere(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, c, radius, U, rho, r_s, r_c,
+                     umb_k, umb_chi0, area_p,
                      forces, dist, closest):
     """d = |x - c| - R for the ideal sphere; the reactions act on the sphere, along x - c, so
     they pass through c (no torque)."""
@@ -563,7 +572,8 @@ def _analytic_sphere(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_i
             for k in range(3):
                 n_body[m, k] = body[m, k] / r
                 q_body[m, k] = radius * n_body[m, k]
-    return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body, n_body, c, R, U, rho,
+    return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body,
+                   n_body, c, R, U, rho,
                    r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest)
 
 
@@ -628,7 +638,7 @@ class AdhesionModel:
         "barycentric" (1/3 of the incident face areas). See docs/adhesion.md, "Vertex area".
     reference_areas : (N,) float64 > 0, required with area="reference".
     surface : optional prebuilt build_mesh_query(body_vertices, faces, cutoff) of this particle
-        (vertex_to_surface; e.g. from the disk cache, vwsim.geometry.build.cached_mesh_query).
+        (vertex_to_surface; e.g. from the disk cache, vwsim.geometry.query_cache.cached_mesh_query).
     quadrature : "edge_midpoints" (with area="reference" only: a_i/2 at each vertex and
         (a_i + a_j)/12 at each edge midpoint, at the interpolated distance; see
         _assemble_midpoints), "vertices" (the paper's sum_i W(d_i) A_i) or "auto" (default:
@@ -695,7 +705,7 @@ class AdhesionModel:
             raise ConfigError("particle.shape", "body_vertices must be (N, 3) and faces (F, 3)")
         if scheme == "vertex_to_surface":
             # build_mesh_query validates the mesh (closed, manifold, outward, no zero-area face);
-            # a prebuilt ``surface`` (vwsim.geometry.build.cached_mesh_query) must be of this mesh
+            # a prebuilt ``surface`` (vwsim.geometry.query_cache.cached_mesh_query) must be of this mesh
             if surface is None:
                 surface = build_mesh_query(pverts, pfaces, self.cutoff, cell_size)
             elif surface.cutoff != self.cutoff or surface.tri.shape != (len(pfaces), 3, 3):

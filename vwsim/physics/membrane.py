@@ -69,6 +69,7 @@ def membrane_model_for_case(case, topology: Topology, reference_areas, tether_bo
     ves, mem = case.vesicle, case.membrane
     return MembraneModel(topology, kappa_b=ves.kappa_b, H0=ves.H0, kappa_a=ves.kappa_a, area_target=ves.area,
                          kappa_v=ves.kappa_v,
-                         volume_target=ves.volume_target if volume_target is None else volume_target, k_local_area=mem.k_local_area,
+                         volume_target=ves.volume_target if volume_target is None else volume_target,
+                         k_local_area=mem.k_local_area,
                          reference_areas=reference_areas, k_tether=mem.k_tether, tether_min=tether_bounds[0],
                          tether_max=tether_bounds[1])

@@ -1,19 +1,12 @@
-"""The meshes of a case: vesicle (relaxed where needed), particle, its mass properties and pose.
-
-Built meshes are cached on disk by a hash of everything they depend on (shape, vertex
-count, parameters, the moduli a relaxation uses, the vwsim version and a digest of the
-mesh-building code, ``code_digest``), so a sweep of a
-hundred jobs builds and relaxes each distinct vesicle once. The cache lives in
-``$VWSIM_CACHE`` (default ``~/.cache/vwsim``); a corrupt entry is rebuilt.
+"""The meshes of a case, assembled: vesicle (relaxed where needed), particle, its mass
+properties and pose, and a refined contact zone. Above dynamics in the layer order: it uses
+the relaxation (vwsim.dynamics.relax) and the physics' vertex areas. Built meshes are cached
+(vwsim.cache).
 """
 from __future__ import annotations
 
-import functools
 import hashlib
-import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -21,53 +14,9 @@ from typing import Callable
 import numpy as np
 
 from vwsim import __version__
+from vwsim.cache import cached_arrays
 from vwsim.config import Case
-from vwsim.errors import ConfigError, MeshError
-
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("VWSIM_CACHE", Path.home() / ".cache" / "vwsim"))
-
-
-@functools.lru_cache(maxsize=1)
-def code_digest() -> str:
-    """A digest of the source of the code that builds, relaxes and queries meshes (vwsim's
-    geometry, physics and dynamics packages). Part of every cache key: the version number
-    alone once served a particle mesh built by an older builder (another volume, 2% off)
-    to a newer one, so a run's result depended on what the cache had seen before."""
-    root = Path(__file__).resolve().parent.parent
-    h = hashlib.sha256()
-    for sub in ("geometry", "physics", "dynamics"):
-        for path in sorted((root / sub).glob("*.py")):
-            h.update(path.name.encode())
-            h.update(path.read_bytes())
-    return h.hexdigest()[:16]
-
-
-def _key(payload: dict) -> str:
-    text = json.dumps({**payload, "code": code_digest()}, sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:20]
-
-
-def _cached(kind: str, payload: dict, build: Callable[[], dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    """Return the arrays ``build()`` makes, from the cache if present, else built and stored atomically."""
-    path = cache_dir() / f"{kind}-{_key(payload)}.npz"
-    if path.is_file():
-        try:
-            with np.load(path) as data:
-                return {k: data[k].copy() for k in data.files}
-        except Exception:  # a truncated or foreign file: rebuild it
-            pass
-    arrays = build()
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-        os.replace(tmp, path)
-    except OSError:
-        pass  # a read-only cache only costs time
-    return arrays
+from vwsim.errors import ConfigError
 
 
 def _mesh(build: Callable[[], tuple[np.ndarray, np.ndarray]]) -> Callable[[], dict[str, np.ndarray]]:
@@ -75,45 +24,6 @@ def _mesh(build: Callable[[], tuple[np.ndarray, np.ndarray]]) -> Callable[[], di
         V, F = build()
         return {"vertices": V, "faces": F}
     return wrapped
-
-
-QUERY_FORMAT = 1  # bump when TriangleMeshQuery's arrays change meaning
-
-
-def cached_mesh_query(vertices: np.ndarray, faces: np.ndarray, cutoff: float, cell_size: float | None = None):
-    """vwsim.geometry.closest_point.build_mesh_query, cached on disk like the meshes.
-
-    The near lists of a 702-vertex particle take ~5 s to build at the default cutoff (more at
-    a larger one), in every process that starts a run; the cache makes a sweep pay it once
-    per particle mesh and cutoff. The key is the mesh's exact bytes, the cutoff, the cell
-    size, the format and the vwsim version.
-    """
-    from vwsim.geometry.closest_point import CellGrid, TriangleMeshQuery, build_mesh_query
-
-    V = np.ascontiguousarray(vertices, dtype=np.float64)
-    F = np.ascontiguousarray(faces, dtype=np.int64)
-    payload = {"format": QUERY_FORMAT, "version": __version__, "cutoff": repr(float(cutoff)),
-               "cell_size": None if cell_size is None else repr(float(cell_size)),
-               "mesh": hashlib.sha256(V.tobytes() + F.tobytes() + repr((V.shape, F.shape)).encode()).hexdigest()}
-
-    def build():
-        q = build_mesh_query(V, F, cutoff, cell_size)
-        arrays = {name: getattr(q, name) for name in ("tri", "tri_centre", "tri_radius", "normals", "planes",
-                                                      "near_side", "sphere_centre")}
-        for name in ("near", "grid"):
-            g = getattr(q, name)
-            arrays.update({f"{name}_origin": g.origin, f"{name}_cell_size": np.float64(g.cell_size),
-                           f"{name}_shape": g.shape, f"{name}_start": g.start, f"{name}_items": g.items})
-        arrays.update(cutoff=np.float64(q.cutoff), sphere_radius=np.float64(q.sphere_radius),
-                      area=np.float64(q.area))
-        return arrays
-
-    a = _cached("query", payload, build)
-    grids = {name: CellGrid(a[f"{name}_origin"], float(a[f"{name}_cell_size"]), a[f"{name}_shape"],
-                            a[f"{name}_start"], a[f"{name}_items"]) for name in ("near", "grid")}
-    return TriangleMeshQuery(a["tri"], a["tri_centre"], a["tri_radius"], a["normals"], a["planes"], grids["near"],
-                             a["near_side"], grids["grid"], float(a["cutoff"]), a["sphere_centre"],
-                             float(a["sphere_radius"]), float(a["area"]))
 
 
 def _file_fingerprint(path: Path) -> str:
@@ -172,7 +82,7 @@ def build_vesicle_mesh(case: Case) -> tuple[np.ndarray, np.ndarray]:
         check_mesh(V, F, str(path))
         return locality_order(V, F)[:2]
     payload = {"v": __version__, "shape": ves.shape, "n": ves.vertices, "area": ves.area, "order": "morton"}
-    m = _cached("vesicle", payload,
+    m = cached_arrays("vesicle", payload,
                 _mesh(lambda: locality_order(*build_vesicle(ves.shape, ves.vertices, ves.area))[:2]))
     return m["vertices"], m["faces"]
 
@@ -190,7 +100,7 @@ def build_particle_mesh(case: Case) -> tuple[np.ndarray, np.ndarray]:
         return V, F
     payload = {"v": __version__, "shape": par.shape, "n": par.vertices, "params": dict(par.params)}
     try:
-        m = _cached("particle", payload, _mesh(lambda: build_particle(par.shape, par.vertices, **par.params)))
+        m = cached_arrays("particle", payload, _mesh(lambda: build_particle(par.shape, par.vertices, **par.params)))
         return m["vertices"], m["faces"]
     except ValueError as exc:
         raise ConfigError("particle", str(exc)) from None
