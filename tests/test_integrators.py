@@ -195,11 +195,12 @@ def test_opening_passes_return_the_runaway_guards_max_speed(kicks):
         np.testing.assert_array_equal(v, vr)
 
 
-@pytest.mark.parametrize("gamma_rot", [0.0, 1.0, 50.0])
-def test_paper_eq12_rotation_turns_at_the_overdamped_rate_without_memory(gamma_rot):
-    """Eq. 12 read literally: L = dt (tau - gamma_rot L_prev) each step, so under a constant
-    torque about a principal axis L goes to tau dt / (1 + gamma_rot dt) at once (no spin-up)
-    and the angle grows linearly, by L / I per unit time; Newton would give tau t^2 / (2 I)."""
+@pytest.mark.parametrize("gamma_rot,dt_eq12", [(0.0, 0.001), (1.0, 0.001), (50.0, 0.001), (1.0, 0.0005)])
+def test_paper_eq12_rotation_turns_at_the_overdamped_rate_without_memory(gamma_rot, dt_eq12):
+    """Eq. 12 read literally: L = dt_eq12 (tau - gamma_rot L_prev) each step, so under a
+    constant torque about a principal axis L goes to tau dt_eq12 / (1 + gamma_rot dt_eq12) at
+    once (no spin-up) and the angle grows linearly, by L / I per unit time whatever the run's
+    dt; Newton would give tau t^2 / (2 I)."""
     from vwsim.dynamics.integrators import paper_eq12_rotation
 
     inertia = np.array([0.02, 0.03, 0.05])
@@ -208,12 +209,28 @@ def test_paper_eq12_rotation_turns_at_the_overdamped_rate_without_memory(gamma_r
     Lb = np.zeros(3)
     torque = np.array([0.0, 0.0, tau])
     for _ in range(n):
-        paper_eq12_rotation(q, Lb, torque, inertia, gamma_rot, dt)
-    L_star = tau * dt / (1 + gamma_rot * dt)
+        paper_eq12_rotation(q, Lb, torque, inertia, gamma_rot, dt, dt_eq12)
+    L_star = tau * dt_eq12 / (1 + gamma_rot * dt_eq12)
     assert Lb[2] == pytest.approx(L_star, rel=1e-12)
     # the angle: sum over steps of L_k dt / I, L_k = L* (1 - (-gamma dt)^k) (the geometric series)
-    r = -gamma_rot * dt
+    r = -gamma_rot * dt_eq12
     expect = sum(L_star * (1 - r ** (k + 1)) for k in range(n)) * dt / inertia[2]
     angle = 2 * math.atan2(np.linalg.norm(q[1:]), q[0])
     assert angle == pytest.approx(expect, rel=1e-9)
     assert angle < 1e-2 * tau * (n * dt) ** 2 / (2 * inertia[2])  # ~1/(n dt) of Newton's
+
+
+def test_paper_eq12_rate_does_not_change_with_the_runs_dt():
+    """With Eq. 12's Delta t fixed (particle.eq12_dt), the same torque over the same time turns
+    the particle by the same angle at run dt 0.001 and 0.004 (gamma_rot = 0: exactly)."""
+    from vwsim.dynamics.integrators import paper_eq12_rotation
+
+    inertia = np.array([0.02, 0.03, 0.05])
+    angles = []
+    for dt in (0.001, 0.004):
+        q, Lb = np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3)
+        for _ in range(round(2.0 / dt)):
+            paper_eq12_rotation(q, Lb, np.array([0.0, 0.0, 0.04]), inertia, 0.0, dt, 0.001)
+        angles.append(2 * math.atan2(np.linalg.norm(q[1:]), q[0]))
+    assert angles[0] == pytest.approx(angles[1], rel=1e-9)
+    assert angles[0] == pytest.approx(0.04 * 0.001 * 2.0 / 0.05, rel=1e-9)

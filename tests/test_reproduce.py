@@ -78,7 +78,7 @@ def test_table1_parameters(path):
     for case in _cases(path):
         run, ves, par, adh = case["run"], case["vesicle"], case["particle"], case["adhesion"]
         # the full-size runs' measured step (docs/paper_choices.md, "Table 1"; Table 1 has 0.001)
-        assert run["dt"] == 0.002
+        assert run["dt"] == 0.004
         assert run["settle_window"] == 200.0 and run["settle_tol"] == 0.01 and run["stop_when_engulfed"]
         assert ves["kappa_b"] == 0.01 and ves["kappa_a"] == 1.0
         assert math.isclose(ves["area"], 4 * math.pi)

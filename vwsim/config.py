@@ -161,6 +161,7 @@ class ParticleConfig:
     gamma: float | str = "auto"
     gamma_rot: float = 1.0
     rotation: str = "newton"
+    eq12_dt: float = 0.001  # Eq. 12's Delta t under rotation = "paper_eq12": Table 1's step, not run.dt
     mobile: str = "all"
     site: str = "north_pole"
     center: tuple[float, float, float] | None = None
@@ -526,6 +527,7 @@ def _parse_particle(sec: dict, base_dir: Path) -> ParticleConfig:
         gamma=gamma,
         gamma_rot=_number("particle.gamma_rot", sec.get("gamma_rot", d.gamma_rot), ge=0),
         rotation=_choice("particle.rotation", sec.get("rotation", d.rotation), ROTATIONS),
+        eq12_dt=_number("particle.eq12_dt", sec.get("eq12_dt", d.eq12_dt), gt=0),
         mobile=mobile,
         site=_choice("particle.site", sec.get("site", d.site), SITES),
         center=center,

@@ -254,17 +254,19 @@ def particle_close(vc, force_p, inv_mass, q, Lb, torque, half_dt, translates, ro
 
 
 @jit
-def paper_eq12_rotation(q, Lb, torque, inertia, gamma_rot, dt):
+def paper_eq12_rotation(q, Lb, torque, inertia, gamma_rot, dt, dt_eq12):
     """One step of the paper's Eqs. 10-14 read literally (``particle.rotation = "paper_eq12"``).
 
-    L_b = dt (R^T tau - gamma_rot L_b'), with L_b' the step before's (Eq. 10's drag
+    L_b = dt_eq12 (R^T tau - gamma_rot L_b'), with L_b' the step before's (Eq. 10's drag
     -gamma_rot I omega, omega = I^-1 L_b'), is recomputed from the torque every step
-    (Eq. 12); q is then turned by omega = I^-1 L_b for dt (Eqs. 13-14, by free_rotor).
-    The rotation is overdamped with mobility dt / I: no angular momentum is carried over.
+    (Eq. 12, whose Delta t is the paper's step, ``particle.eq12_dt``); q is then turned by
+    omega = I^-1 L_b for the run's dt (Eqs. 13-14, by free_rotor). The rotation is
+    overdamped with mobility dt_eq12 / I: no angular momentum is carried over, and with
+    dt_eq12 fixed the rate does not change with the run's dt.
     """
     for k in range(3):
-        Lb[k] *= -gamma_rot * dt
-    torque_kick(q, Lb, torque, dt)
+        Lb[k] *= -gamma_rot * dt_eq12
+    torque_kick(q, Lb, torque, dt_eq12)
     free_rotor(q, Lb, inertia, dt)
 
 

@@ -283,7 +283,8 @@ class Simulation:
         v_max2 = vertex_open(x, v, self.forces, inv_m, h, self.decay_v, self.sigma_v, noise, speed_work)
         for k in range(n_steps):
             if eq12:
-                paper_eq12_rotation(self.q, self.Lb, self.torque_p, self.inertia, self.gamma_rot, self.dt)
+                paper_eq12_rotation(self.q, self.Lb, self.torque_p, self.inertia, self.gamma_rot, self.dt,
+                                    par.eq12_dt)
             particle_open(self.c, self.vc, self.force_p, inv_mp, self.q, self.Lb, self.torque_p, self.inertia, h,
                           self.decay_p, self.sigma_p, noise_p, self.decay_r, self.sigma_r, noise_r, translates,
                           rotates)
