@@ -35,6 +35,7 @@ THIN_EVERY = 5.0
 FINISHED = ("completed", "unstable")
 
 # Criteria (stated in docs/validation.md with the table):
+DEEP_COVERAGE = 0.9       # "deep-wrapped, neck open": below the engulfed threshold, above this
 REORIENTED_RAD = 0.5      # Fig. 5: "reoriented" = rotation angle from the start above this
 KEPT_POSE_RAD = 0.3       # Fig. 5: "keeps its corner pose" = rotation angle below this
 CHI_NEAR = 0.1            # Fig. 5: "reaches chi ~ X" = within this of X
@@ -113,6 +114,11 @@ class Job:
     def engulfed(self) -> bool:
         return bool(self.final.get("engulfed", 0))
 
+    @property
+    def deep(self) -> bool:
+        """Deep-wrapped with the neck still open: DEEP_COVERAGE <= coverage, not engulfed."""
+        return not self.engulfed and self.final.get("coverage", 0.0) >= DEEP_COVERAGE
+
     def describe(self) -> str:
         f = self.final
         how = self.summary.get("stopped", "")
@@ -146,7 +152,7 @@ def select(jobs, figure: str, **where) -> list[Job]:
 class Claim:
     label: str
     paper: str
-    pick: Callable[[list[Job]], list[tuple[Job, bool]]]  # (job, does it show what the paper says)
+    pick: Callable[[list[Job]], list[tuple[Job, bool | str]]]  # (job, True / "near" / False)
     expected: int  # jobs the claim needs
 
 
@@ -163,7 +169,8 @@ def _u(figure, u_values, want, **where):
 
 
 def _engulfed(j):
-    return j.engulfed
+    """True if engulfed; "near" if deep-wrapped with the neck open (counts as partly)."""
+    return True if j.engulfed else ("near" if j.deep else False)
 
 
 def _not_engulfed(j):
@@ -215,23 +222,28 @@ CLAIMS = [
 ]
 
 
-def verdict(results: list[tuple[Job, bool]], expected: int) -> str:
+def verdict(results: list[tuple[Job, bool | str]], expected: int) -> str:
+    """reproduced: every job shows the claim; partly: some do, or come near (deep-wrapped
+    with the neck open where the claim is full wrapping); not reproduced: none does."""
     if not results:
         return "not run"
-    ok = sum(r for _, r in results)
+    ok = sum(r is True for _, r in results)
+    near = sum(r == "near" for _, r in results)
     missing = expected - len(results)
+    ran = f"; {len(results)} of {expected} run" if missing > 0 else ""
     if ok == len(results) and missing <= 0:
         return "reproduced"
-    if ok == 0:
+    if ok == 0 and near == 0:
         return "not reproduced" + (f" ({len(results)} of {expected} run)" if missing > 0 else "")
-    return f"partly ({ok} of {expected})"
+    return f"partly ({ok} of {expected}" + (f", {near} deep-wrapped with the neck open" if near else "") + ran + ")"
 
 
 def verdict_table(jobs: list[Job]) -> str:
     lines = ["| claim | paper | verdict | our runs (final row) |", "|---|---|---|---|"]
     for c in CLAIMS:
         res = c.pick(jobs)
-        ours = "<br>".join(f"{'ok' if ok else 'no'}: `{j.figure}/{j.name}` {j.describe()}" for j, ok in res) or "-"
+        mark = {True: "yes", "near": "near", False: "no"}
+        ours = "<br>".join(f"{mark[ok]}: `{j.figure}/{j.name}` {j.describe()}" for j, ok in res) or "-"
         lines.append(f"| {c.label} | {c.paper} | **{verdict(res, c.expected)}** | {ours} |")
     return "\n".join(lines) + "\n"
 
