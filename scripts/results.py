@@ -3,6 +3,7 @@
 
     python scripts/results.py collect [--runs ~/vwsim-runs/paper] [--only fig6,fig5_s2]
     python scripts/results.py verdicts      # docs/results/verdicts.md and docs/validation.md's table
+    python scripts/results.py rates         # simulated time per wall second of each collected job
 
 ``collect`` copies each finished job of <runs>/<figure>/ (a sweep folder of `vwsim sweep
 configs/paper/<figure>.toml`) into docs/results/<figure>/<job>/: its resolved case.toml,
@@ -79,15 +80,18 @@ def collect_job(job: Path, dest: Path) -> bool:
     return True
 
 
-def collect(runs: Path, only: list[str]) -> int:
+def collect(runs: Path, only: list[str], suffix: str = "") -> int:
+    """Collect every finished job of the sweep folders under ``runs`` into
+    docs/results/<figure><suffix>/ (a suffix keeps a side set, such as another dt, out of the
+    verdicts, which read the figure names)."""
     n = 0
     for fig in sorted(p for p in runs.iterdir() if p.is_dir()):
         if only and fig.name not in only:
             continue
         for job in sorted(p for p in fig.iterdir() if (p / "case.toml").is_file()):
-            if collect_job(job, RESULTS / fig.name / job.name):
+            if collect_job(job, RESULTS / f"{fig.name}{suffix}" / job.name):
                 n += 1
-                print(f"collected {fig.name}/{job.name}")
+                print(f"collected {fig.name}{suffix}/{job.name}")
     return n
 
 
@@ -262,17 +266,38 @@ def write_verdicts() -> str:
     return table
 
 
+def rates_table(jobs: list[Job]) -> str:
+    """Each job's simulated time per wall second (summary.json: steps per second x dt) and
+    threads, and per figure the wall time of its jobs added up (one core each)."""
+    lines = ["| job | threads | steps/s | tau per wall s | t end | wall [min] |", "|---|---|---|---|---|---|"]
+    totals: dict[str, float] = {}
+    for j in jobs:
+        sps, dt = j.summary.get("steps_per_second", math.nan), j.get("run.dt", math.nan)
+        wall = j.summary.get("wall_seconds", math.nan)
+        totals[j.figure] = totals.get(j.figure, 0.0) + wall
+        lines.append(f"| `{j.figure}/{j.name}` | {j.summary.get('threads', '?')} | {sps:.0f} | {sps * dt:.2f} | "
+                     f"{j.final.get('time', math.nan):.0f} | {wall / 60:.1f} |")
+    lines += ["", "| figure | jobs collected | core-hours |", "|---|---|---|"]
+    for fig, wall in totals.items():
+        lines.append(f"| {fig} | {sum(j.figure == fig for j in jobs)} | {wall / 3600:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     c = sub.add_parser("collect", help="copy finished jobs' compact results into docs/results/")
     c.add_argument("--runs", type=Path, default=Path("~/vwsim-runs/paper").expanduser())
     c.add_argument("--only", default="", help="comma-separated figures (sweep folder names)")
+    c.add_argument("--suffix", default="", help="appended to each figure's folder name in docs/results")
     sub.add_parser("verdicts", help="write docs/results/verdicts.md and docs/validation.md's table")
+    sub.add_parser("rates", help="simulated time per wall second of each collected job")
     args = ap.parse_args(argv)
     if args.cmd == "collect":
         only = [s for s in args.only.split(",") if s]
-        print(f"{collect(args.runs, only)} jobs collected into {RESULTS}")
+        print(f"{collect(args.runs, only, args.suffix)} jobs collected into {RESULTS}")
+    elif args.cmd == "rates":
+        print(rates_table(load_jobs()), end="")
     else:
         print(write_verdicts(), end="")
     return 0
