@@ -468,3 +468,32 @@ def test_resume_from_a_truncated_checkpoint_exits_2(tmp_path):
     line = _one_error_line(_run_cli(case, "-o", out, "--resume"))
     assert "checkpoint" in line, line
     assert (out / "observables.csv").read_text() == before  # nothing appended after the refusal
+
+
+def test_provenance_in_summary_and_checkpoint_with_every_segment(tmp_path):
+    import platform
+
+    import numba
+
+    from vwsim.provenance import package_digest
+
+    case = write_case(tmp_path, steps=200, ckpt=100)
+    first = run_case(case, tmp_path / "p", steps=100)
+    prov = first.summary["provenance"]
+    assert prov["vwsim_version"] and prov["code_digest"] == package_digest() and len(prov["code_digest"]) == 16
+    assert prov["python"] == platform.python_version() and prov["numba"] == numba.__version__
+    assert prov["host"] and isinstance(prov["command"], list) and isinstance(prov["slurm"], dict)
+    assert [(s["start_step"], s["end_step"]) for s in prov["segments"]] == [(0, 100)]
+    resumed = run_case(case, tmp_path / "p", resume=True)
+    segs = resumed.summary["provenance"]["segments"]
+    assert [(s["start_step"], s["end_step"]) for s in segs] == [(0, 100), (100, 200)]
+    assert all(s["start"] <= s["end"] for s in segs)
+    with h5py.File(tmp_path / "p" / "checkpoint.h5") as f:
+        assert json.loads(f.attrs["provenance"])["segments"] == segs
+
+
+def test_version_names_the_code_digest():
+    from vwsim.provenance import package_digest
+
+    res = CliRunner().invoke(main, ["--version"])
+    assert res.exit_code == 0 and package_digest() in res.output and res.output.startswith("vwsim ")

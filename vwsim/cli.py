@@ -12,7 +12,6 @@ from pathlib import Path
 
 import click
 
-from vwsim import __version__
 from vwsim.errors import VwsimError
 
 
@@ -47,8 +46,18 @@ Shell completion, for ~/.bashrc (zsh: zsh_source, fish: fish_source):
 """
 
 
+def _print_version(ctx, param, value):
+    if not value or ctx.resilient_parsing:
+        return
+    from vwsim.provenance import version_line
+
+    click.echo(version_line())
+    ctx.exit()
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]}, epilog=EXIT_CODES)
-@click.version_option(__version__, prog_name="vwsim")
+@click.option("--version", is_flag=True, expose_value=False, is_eager=True, callback=_print_version,
+              help="Show the version, the code digest and the git commit, and exit.")
 def main():
     """vwsim: deformable vesicles wrapping rigid particles of any shape.
 

@@ -228,9 +228,14 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
     ckpt_path = outdir / "checkpoint.h5"
     summary_path = outdir / "summary.json"
 
+    from vwsim.provenance import now, provenance
+
     sim = None
+    segments: list[dict] = []  # the run segments before this one (from the checkpoint)
+    segment = {"start": now()}
     if resume and ckpt_path.exists():
         arrays, attrs = read_checkpoint(ckpt_path)
+        segments = list((attrs.get("provenance") or {}).get("segments", []))
         sim = Simulation.from_checkpoint(case, arrays, attrs)
         log(f"resuming {outdir} from step {sim.step_count}")
         if summary_path.exists():
@@ -243,6 +248,11 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
 
         sim = Simulation.from_case(case, build_case_meshes(case, progress=log))
     start_step = sim.step_count
+    segment["start_step"] = start_step
+    facts = provenance()
+
+    def provenance_now() -> dict:
+        return {**facts, "segments": segments + [{**segment, "end": now(), "end_step": sim.step_count}]}
     (outdir / "case.toml").write_text(case.to_toml())
     # from here on the folder's summary is this run's: an older one ("interrupted" at an
     # earlier step) would misreport a run that is then killed without writing its own
@@ -269,7 +279,7 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
         from vwsim.io.checkpoint import write_checkpoint
 
         obs.flush()
-        write_checkpoint(ckpt_path, arrays, attrs)
+        write_checkpoint(ckpt_path, arrays, {**attrs, "provenance": provenance_now()})
 
     def summary(status: str, wall: float, extra: dict | None = None) -> dict:
         done = sim.step_count - start_step
@@ -277,7 +287,8 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
              "steps_per_second": done / wall if wall > 0 else 0.0,
              "n_vesicle_vertices": sim.n_vertices, "n_particle_vertices": sim.n_particle_vertices,
              "threads": threads, "adhesion_cutoff": sim.cutoff, "particle_area": sim.particle_area,
-             "coverage_distance": sim.coverage_distance, "final": obs.last_row or sim.observables()}
+             "coverage_distance": sim.coverage_distance, "final": obs.last_row or sim.observables(),
+             "provenance": provenance_now()}
         if extra:
             s.update(extra)
         _write_json_atomic(summary_path, s)
