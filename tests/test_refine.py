@@ -71,3 +71,42 @@ def test_a_refined_case_carries_reference_areas_that_sum_to_the_area_target():
     assert np.allclose(a / vor, a.sum() / vor.sum(), rtol=1e-12)  # each cell's own area, scaled
     near = np.linalg.norm(m.vesicle_vertices - m.center, axis=1) < 0.3
     assert np.median(a[near]) < 0.4 * np.median(a[~near])
+
+
+def _drag_case(drag, dt, steps, refine=0.45, gamma=0.0):
+    return {"run": {"dt": dt, "steps": steps, "log_every": steps // 8, "frame_every": 0, "checkpoint_every": 0},
+            "vesicle": {"vertices": 642, "gamma": gamma},
+            "particle": {"shape": "sphere", "radius": 0.25, "vertices": 162, "mobile": False, "gap": 0.005},
+            "adhesion": {"u_mod": 6.0, "rho": 0.05},
+            "membrane": {"refine_radius": refine, "tether_min": 0.3, "drag": drag, "flip_every": 0}}
+
+
+def test_per_area_drag_is_the_per_vertex_step_on_an_unrefined_mesh(tmp_path):
+    from vwsim.run import run_case
+
+    a = run_case(_drag_case("per_vertex", 0.002, 200, refine=0.0, gamma=1.0), tmp_path / "a")
+    b = run_case(_drag_case("per_area", 0.002, 200, refine=0.0, gamma=1.0), tmp_path / "b")
+    assert a.summary["final"] == b.summary["final"]
+
+
+def test_per_area_masses_conserve_energy_to_second_order(tmp_path):
+    """Undamped (gamma = 0), no flips, a held particle: with vertex masses m s_i the logged
+    total energy (kinetic energy weighted by s_i) drifts as dt^2, a refined zone included."""
+    from vwsim.io.observables import read_observables
+    from vwsim.run import run_case
+
+    drift = {}
+    for dt, steps in ((0.004, 200), (0.002, 400)):
+        run_case(_drag_case("per_area", dt, steps), tmp_path / f"dt{dt}")
+        e = read_observables(tmp_path / f"dt{dt}" / "observables.csv")["energy_total"]
+        drift[dt] = np.abs(e - e[0]).max()
+    assert drift[0.002] > 0
+    assert 3.0 < drift[0.004] / drift[0.002] < 5.5  # 4 for a second-order scheme
+
+
+def test_per_area_refuses_noise():
+    from vwsim.config import case_from_dict
+    from vwsim.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="membrane.drag"):
+        case_from_dict({"membrane": {"drag": "per_area"}, "thermal": {"kT": 5e-4}})

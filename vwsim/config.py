@@ -60,6 +60,7 @@ def orientation_names(shape: str) -> tuple[str, ...]:
 MOBILITY = ("all", "none", "translation", "rotation")
 ROTATIONS = ("newton", "paper_eq12")  # particle rotation law (docs/dynamics.md)
 MEMBRANE_MODELS = ("vwsim", "paper")  # membrane.model (docs/mesh_upkeep.md)
+DRAGS = ("per_vertex", "per_area")  # membrane.drag: vertex mass and drag per vertex or per reference area
 MESH_SUFFIXES = (".ply", ".stl", ".obj", ".off", ".vtk", ".vtu", ".msh", ".gltf", ".glb", ".mesh")
 
 
@@ -148,6 +149,7 @@ class MembraneConfig:
     tether_max: float = 1.4
     refine_radius: float = 0.0  # refine the vesicle within this distance of the particle's centre (0: off)
     refine_levels: int = 1
+    drag: str = "per_vertex"  # "per_area": vertex mass and drag scale with the reference area (refined meshes)
 
 
 @dataclass(frozen=True)
@@ -451,6 +453,7 @@ def _parse_membrane(sec: dict) -> MembraneConfig:
         tether_min=tmin, tether_max=tmax,
         refine_radius=_number("membrane.refine_radius", sec.get("refine_radius", d.refine_radius), ge=0),
         refine_levels=_integer("membrane.refine_levels", sec.get("refine_levels", d.refine_levels), ge=1),
+        drag=_choice("membrane.drag", sec.get("drag", d.drag), DRAGS),
     )
 
 
@@ -590,6 +593,9 @@ def case_from_dict(raw: Mapping, *, default_name: str = "case", base_dir: str | 
     membrane = _parse_membrane(_section(raw, "membrane"))
     adhesion = _parse_adhesion(_section(raw, "adhesion"), membrane)
     thermal = _parse_simple(ThermalConfig, _section(raw, "thermal"), "thermal", {"kT": {"ge": 0}})
+    if membrane.drag == "per_area" and thermal.kT > 0:
+        raise ConfigError("membrane.drag", "'per_area' is deterministic only (its noise would need a mass per "
+                                           "vertex); use it with thermal.kT = 0")
     if particle.rotation == "paper_eq12" and thermal.kT > 0:
         raise ConfigError("particle.rotation",
                           "'paper_eq12' has no fluctuation-dissipation partner; use it with thermal.kT = 0")

@@ -63,6 +63,22 @@ def _kinetic(v, m):
     return 0.5 * m * e
 
 
+@jit
+def _kinetic_weighted(v, m, scale):
+    """sum_i m s_i |v_i|^2 / 2: the kinetic energy with vertex masses m s_i (membrane.drag = "per_area")."""
+    e = 0.0
+    for i in range(v.shape[0]):
+        e += scale[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2])
+    return 0.5 * m * e
+
+
+@jit
+def _divide_rows(F, scale):
+    for i in range(F.shape[0]):
+        for k in range(3):
+            F[i, k] /= scale[i]
+
+
 def _physics_signature(case: Case) -> dict:
     """The parts of the case a checkpoint must agree with to be resumed (all but run length/cadence)."""
     d = case.to_dict()
@@ -151,6 +167,13 @@ class Simulation:
                                                                     self.cutoff)
                                           if adh.scheme == "vertex_to_surface" else None)
         self.particle_area = area_p
+        # membrane.drag = "per_area": vertex i has mass m s_i and drag gamma s_i, s_i = a_i0 / (A_t / N_case),
+        # so a refined zone keeps the mass and drag per area of the mesh it refines; integrated as
+        # the scalar-m step with F_i / s_i (the same equations of motion)
+        self.mass_scale = None
+        if mem.drag == "per_area":
+            n_case = len(self.x) if ves.is_file else ves.vertices  # the unrefined count
+            self.mass_scale = np.ascontiguousarray(self.reference_areas / (ves.area / n_case))
         self.particle_vertex_areas = particle_vertex_areas(self.particle_body, self.particle_faces)
         self.coverage_distance = COVERAGE_EDGES * self.mean_edge0
 
@@ -251,6 +274,8 @@ class Simulation:
             self.force_p = np.zeros((1, 3))
             self.torque_p = np.zeros(3)
         self.e_potential = self.e_membrane.total + self.e_adh + self.e_umb
+        if self.mass_scale is not None:
+            _divide_rows(F, self.mass_scale)  # after the reaction on the particle took the true forces
 
     # ------------------------------------------------------------------ stepping
 
@@ -336,7 +361,10 @@ class Simulation:
         return float(np.degrees(np.max(np.abs(s.edge_theta_over_l * s.edge_work[:, 2]))))
 
     def kinetic_energy(self) -> float:
-        e = _kinetic(self.v, self.m)
+        if self.mass_scale is None:
+            e = _kinetic(self.v, self.m)
+        else:
+            e = _kinetic_weighted(self.v, self.m, self.mass_scale)
         e += 0.5 * self.mp * float(self.vc[0] @ self.vc[0])
         return e + rotational_kinetic_energy(self.Lb, self.inertia)
 
