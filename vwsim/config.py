@@ -60,6 +60,7 @@ def orientation_names(shape: str) -> tuple[str, ...]:
 MOBILITY = ("all", "none", "translation", "rotation")
 ROTATIONS = ("newton", "paper_eq12")  # particle rotation law (docs/dynamics.md)
 MEMBRANE_MODELS = ("vwsim", "paper")  # membrane.model (docs/mesh_upkeep.md)
+TRAJECTORIES = ("vtu", "xdmf")  # run.trajectory (vwsim.io.frames)
 DRAGS = ("per_vertex", "per_area")  # membrane.drag: vertex mass and drag per vertex or per reference area
 MESH_SUFFIXES = (".ply", ".stl", ".obj", ".off", ".vtk", ".vtu", ".msh", ".gltf", ".glb", ".mesh")
 
@@ -91,6 +92,7 @@ class RunConfig:
     threads: int = 0
     log_every: int = 100
     frame_every: int = 1000
+    trajectory: str = "vtu"  # frame format: "vtu" (trajectory.pvd) or "xdmf" (trajectory.h5 + .xdmf)
     checkpoint_every: int = 10000
     stop_at_chi: float = 0.0  # end the run once a logged chi reaches this (0: never); no fission after it
     stop_when_engulfed: bool = False  # end the run at the first logged row with engulfed = 1
@@ -391,6 +393,7 @@ def _parse_run(sec: dict, default_name: str) -> RunConfig:
         threads=_integer("run.threads", sec.get("threads", 0), ge=0),
         log_every=_integer("run.log_every", sec.get("log_every", 100), ge=1),
         frame_every=_integer("run.frame_every", sec.get("frame_every", 1000), ge=0),
+        trajectory=_choice("run.trajectory", sec.get("trajectory", "vtu"), TRAJECTORIES),
         checkpoint_every=_integer("run.checkpoint_every", sec.get("checkpoint_every", 10000), ge=0),
         stop_at_chi=_number("run.stop_at_chi", sec.get("stop_at_chi", 0.0), ge=0),
         stop_when_engulfed=_boolean("run.stop_when_engulfed", sec.get("stop_when_engulfed", False)),

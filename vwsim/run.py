@@ -220,7 +220,7 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
     """run_case's body, under the folder's run lock."""
     from vwsim.dynamics.simulation import Simulation
     from vwsim.io.checkpoint import read_checkpoint
-    from vwsim.io.frames import FrameWriter
+    from vwsim.io.frames import frame_writer
     from vwsim.io.observables import ObservablesWriter
 
     cfg = case.run
@@ -260,7 +260,8 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
 
     resumed = start_step > 0
     obs = ObservablesWriter(outdir / "observables.csv", resume_from_step=start_step if resumed else None)
-    frames = FrameWriter(outdir, resume_from_step=start_step if resumed else None) if cfg.frame_every else None
+    frames = (frame_writer(cfg.trajectory, outdir, resume_from_step=start_step if resumed else None)
+              if cfg.frame_every else None)
     settle = SettleWatch(cfg.settle_window, cfg.settle_tol)
     if resumed and cfg.settle_window > 0:  # the window reaches back before the checkpoint
         from vwsim.io.observables import read_observables

@@ -243,8 +243,11 @@ def _frame_pairs(run: RunData) -> list[tuple[float, Path, Path | None]]:
         entries = read_frames(run.path)
     except (OSError, ValueError, SyntaxError):  # missing, or half-written XML
         return []
-    vesicle = {t: p for t, part, p in entries if part == 0 and p.is_file()}
-    particle = {t: p for t, part, p in entries if part == 1 and p.is_file()}
+    def exists(p):  # a VTU path, or an XDMF frame's "<trajectory.h5>:/<step>/<part>" reference
+        return Path(p).is_file() if ".h5:/" not in str(p) else Path(str(p).split(":/", 1)[0]).is_file()
+
+    vesicle = {t: p for t, part, p in entries if part == 0 and exists(p)}
+    particle = {t: p for t, part, p in entries if part == 1 and exists(p)}
     return [(t, vesicle[t], particle.get(t)) for t in sorted(vesicle)]
 
 
@@ -328,7 +331,7 @@ def plot_snapshots(run: RunData, units: str, path: Path, times: Sequence[float] 
     ``times`` are in report units (tau, or s with physical units); each picks the nearest
     frame. None if the run has no frames.
     """
-    import meshio
+    from vwsim.io.frames import load_frame
 
     pairs = _frame_pairs(run)
     if not pairs:
@@ -338,7 +341,7 @@ def plot_snapshots(run: RunData, units: str, path: Path, times: Sequence[float] 
 
     chosen = _pick(pairs, times, run.scale("time", units))
     length = run.scale("length", units)
-    frames = [(t, meshio.read(v), meshio.read(p) if p else None) for t, v, p in chosen]
+    frames = [(t, load_frame(v), load_frame(p) if p else None) for t, v, p in chosen]
     h = np.concatenate([_face_curvature(f[1]) for f in frames])
     h = h[np.isfinite(h)]
     hmax = float(np.percentile(np.abs(h), 98)) if h.size else 0.0

@@ -1,9 +1,18 @@
-"""Trajectory frames: one VTU file per frame and mesh, indexed by a ParaView .pvd collection.
+"""Trajectory frames, in one of two formats (``run.trajectory``):
 
-ParaView opens ``trajectory.pvd`` as an animated time series with moving geometry; each
-vesicle frame carries per-vertex mean curvature, adhesion distance and force, the
-particle frame its own positions. The .pvd index is rewritten atomically after every
-frame, so it always lists exactly the frames on disk.
+- ``"vtu"`` (default): one VTU file per frame and mesh under ``frames/``, indexed by the
+  ParaView collection ``trajectory.pvd``;
+- ``"xdmf"``: every frame in one HDF5 file, ``trajectory.h5`` (group ``/<step>`` with
+  ``vesicle/`` and ``particle/`` points, faces and fields, and the frame's time), indexed by
+  ``trajectory.xdmf``, a temporal collection that ParaView opens as one series.
+
+Either way ParaView shows an animated series with moving geometry and a topology of its
+own per frame (edge flips change the vesicle's faces). Vesicle fields, per vertex:
+``mean_curvature`` (H, 1/length, the bending kernel's), ``adhesion_distance`` (signed
+distance to the particle surface, length; blank beyond the cutoff) and ``force`` (the
+total force on the vertex, energy/length, as integrated: divided by s_i under
+membrane.drag = "per_area"). The index is rewritten atomically after every frame, so it
+always lists exactly the frames that are complete.
 """
 from __future__ import annotations
 
@@ -52,6 +61,92 @@ class FrameWriter:
         os.replace(tmp, self.index)
 
 
+class XdmfFrameWriter:
+    """The ``"xdmf"`` format (module docstring); the same ``write`` as FrameWriter."""
+
+    def __init__(self, outdir: str | Path, resume_from_step: int | None = None):
+        import h5py
+
+        self.outdir = Path(outdir)
+        self.data = self.outdir / "trajectory.h5"
+        self.index = self.outdir / "trajectory.xdmf"
+        self.frames: dict[int, dict] = {}  # step -> {"time", part name -> (n_points, n_faces, fields)}
+        mode = "a" if resume_from_step is not None and self.data.exists() else "w"
+        with h5py.File(self.data, mode) as h5:
+            for name in list(h5):
+                step = int(name)
+                if resume_from_step is not None and step > resume_from_step:
+                    del h5[name]
+                else:
+                    self.frames[step] = _describe_group(h5[name])
+        self._write_index()
+
+    def write(self, step: int, time: float, vesicle_V, vesicle_F, vesicle_data: dict,
+              particle_V, particle_F) -> None:
+        import h5py
+
+        name = f"{step:09d}"
+        with h5py.File(self.data, "a") as h5:
+            if name in h5:
+                del h5[name]
+            g = h5.create_group(name)
+            g.attrs["time"] = float(time)
+            for part, V, F, data in (("vesicle", vesicle_V, vesicle_F, vesicle_data),
+                                     ("particle", particle_V, particle_F, {})):
+                sub = g.create_group(part)
+                sub.create_dataset("points", data=np.asarray(V, dtype=np.float64))
+                sub.create_dataset("faces", data=np.asarray(F, dtype=np.int32))
+                for key, value in data.items():
+                    sub.create_dataset(f"fields/{key}", data=np.asarray(value, dtype=np.float32))
+            self.frames[step] = _describe_group(g)
+        self._write_index()
+
+    def _write_index(self) -> None:
+        h5name = self.data.name
+        out = ['<?xml version="1.0"?>', '<Xdmf Version="3.0">', "  <Domain>",
+               '    <Grid Name="trajectory" GridType="Collection" CollectionType="Temporal">']
+        for step in sorted(self.frames):
+            frame = self.frames[step]
+            out.append(f'      <Grid Name="{step:09d}" GridType="Collection" CollectionType="Spatial">')
+            out.append(f'        <Time Value="{frame["time"]!r}"/>')
+            for part in ("vesicle", "particle"):
+                n_points, n_faces, fields = frame[part]
+                path = f"{h5name}:/{step:09d}/{part}"
+                out += [f'        <Grid Name="{part}" GridType="Uniform">',
+                        f'          <Topology TopologyType="Triangle" NumberOfElements="{n_faces}">',
+                        f'            <DataItem Dimensions="{n_faces} 3" NumberType="Int" Precision="4" '
+                        f'Format="HDF">{path}/faces</DataItem>',
+                        "          </Topology>", '          <Geometry GeometryType="XYZ">',
+                        f'            <DataItem Dimensions="{n_points} 3" NumberType="Float" Precision="8" '
+                        f'Format="HDF">{path}/points</DataItem>', "          </Geometry>"]
+                for key, width in fields:
+                    kind, dims = ("Vector", f"{n_points} 3") if width == 3 else ("Scalar", f"{n_points}")
+                    out += [f'          <Attribute Name="{key}" AttributeType="{kind}" Center="Node">',
+                            f'            <DataItem Dimensions="{dims}" NumberType="Float" Precision="4" '
+                            f'Format="HDF">{path}/fields/{key}</DataItem>', "          </Attribute>"]
+                out.append("        </Grid>")
+            out.append("      </Grid>")
+        out += ["    </Grid>", "  </Domain>", "</Xdmf>", ""]
+        tmp = self.index.with_suffix(".xdmf.tmp")
+        tmp.write_text("\n".join(out))
+        os.replace(tmp, self.index)
+
+
+def _describe_group(g) -> dict:
+    out = {"time": float(g.attrs["time"])}
+    for part in ("vesicle", "particle"):
+        sub = g[part]
+        fields = [(k, 1 if sub["fields"][k].ndim == 1 else sub["fields"][k].shape[1])
+                  for k in sub["fields"]] if "fields" in sub else []
+        out[part] = (sub["points"].shape[0], sub["faces"].shape[0], fields)
+    return out
+
+
+def frame_writer(fmt: str, outdir: str | Path, resume_from_step: int | None = None):
+    """The writer of ``run.trajectory``: FrameWriter ("vtu") or XdmfFrameWriter ("xdmf")."""
+    return (XdmfFrameWriter if fmt == "xdmf" else FrameWriter)(outdir, resume_from_step)
+
+
 def _step_of(fname: str) -> int:
     return int(Path(fname).stem.rsplit("_", 1)[1])
 
@@ -63,7 +158,41 @@ def _read_pvd(path: Path) -> list[tuple[float, int, str]]:
     return [(float(d.get("timestep")), int(d.get("part", 0)), d.get("file")) for d in root.iter("DataSet")]
 
 
-def read_frames(outdir: str | Path) -> list[tuple[float, int, Path]]:
-    """The (time, part, path) entries of a run's trajectory.pvd (part 0 vesicle, 1 particle)."""
+def read_frames(outdir: str | Path) -> list[tuple[float, int, Path | str]]:
+    """The (time, part, frame) entries of a run's trajectory (part 0 vesicle, 1 particle): VTU
+    paths from trajectory.pvd, or ``"<trajectory.h5>:/<step>/<part>"`` references from
+    trajectory.xdmf; ``load_frame`` reads either."""
     outdir = Path(outdir)
+    if (outdir / "trajectory.xdmf").is_file() and not (outdir / "trajectory.pvd").is_file():
+        return _read_xdmf(outdir / "trajectory.xdmf")
     return [(t, p, outdir / f) for t, p, f in _read_pvd(outdir / "trajectory.pvd")]
+
+
+def _read_xdmf(path: Path) -> list[tuple[float, int, str]]:
+    """The frames trajectory.xdmf lists, read from the index itself (its HDF references)."""
+    import xml.etree.ElementTree as ET
+
+    out = []
+    for frame in ET.parse(path).getroot().iter("Grid"):
+        if frame.get("CollectionType") != "Spatial":
+            continue
+        t = float(frame.find("Time").get("Value"))
+        for grid in frame.findall("Grid"):
+            ref = grid.find("Geometry/DataItem").text.strip()  # <file>:/<step>/<part>/points
+            part = 0 if grid.get("Name") == "vesicle" else 1
+            out.append((t, part, str(path.parent / ref.rsplit("/", 1)[0])))
+    return out
+
+
+def load_frame(frame) -> meshio.Mesh:
+    """One frame of ``read_frames`` as a meshio.Mesh (points, triangles, point data)."""
+    text = str(frame)
+    if ".h5:/" not in text:
+        return meshio.read(frame)
+    import h5py
+
+    file, group = text.split(":/", 1)
+    with h5py.File(file, "r") as h5:
+        g = h5[group]
+        data = {k: g["fields"][k][()] for k in g["fields"]} if "fields" in g else {}
+        return meshio.Mesh(g["points"][()], [("triangle", g["faces"][()])], point_data=data)

@@ -9,10 +9,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-RUN_FILES = ("observables.csv", "summary.json", "checkpoint.h5", "case.toml", "trajectory.pvd")
+RUN_FILES = ("observables.csv", "summary.json", "checkpoint.h5", "case.toml", "trajectory.pvd", "trajectory.xdmf",
+             "trajectory.h5")
 """The fixed-name files of a run folder (vwsim.run, vwsim.io.observables, vwsim.io.checkpoint)."""
 
-TEMP_PATTERNS = ("observables.csv.tmp", "summary.json.tmp", "trajectory.pvd.tmp", ".checkpoint.h5.*.tmp")
+TEMP_PATTERNS = ("observables.csv.tmp", "summary.json.tmp", "trajectory.pvd.tmp", "trajectory.xdmf.tmp",
+                 ".checkpoint.h5.*.tmp")
 """Half-written files a killed run may leave behind (each writer's atomic-replace temporary)."""
 
 FRAME_PATTERNS = ("vesicle_*.vtu", "particle_*.vtu")
