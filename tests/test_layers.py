@@ -12,7 +12,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "vwsim"
 LAYERS = {
     "__init__": 0, "errors": 0, "_numba": 0,
-    "config": 1, "cache": 1, "io": 1, "resources": 1, "provenance": 1,
+    "config": 1, "cache": 1, "io": 1, "resources": 1, "provenance": 1, "reference": 1,
     "geometry": 2, "physics": 3, "dynamics": 4, "assemble": 5,
     "run": 6, "sweep": 7, "analysis": 8, "cli": 9, "__main__": 9,
 }
