@@ -122,6 +122,8 @@ def test_resume_refuses_a_changed_case(tmp_path):
     case.write_text(case.read_text().replace("u_mod = 6.0", "u_mod = 8.0"))
     res = CliRunner().invoke(main, ["run", str(case), "-o", str(tmp_path / "out"), "--resume", "--steps", "100"])
     assert res.exit_code == 2 and "different case" in res.output
+    assert "adhesion.u_mod differ" in res.output  # names the key that changed, and only it
+    assert "vesicle." not in res.output
 
 
 def _spawn_run(case, out, *extra):

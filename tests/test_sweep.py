@@ -1034,3 +1034,34 @@ def test_the_manifest_records_threads_and_wall_time(tmp_path, fake_run, monkeypa
     (out / rows[0]["folder"] / "summary.json").write_text(json.dumps(summary))
     write_manifest(load_sweep(grid), out, runs)
     assert [r["wall_seconds"] for r in read_manifest(out)] == ["12.3", ""]
+
+
+def test_a_sweep_file_with_a_slurm_table_needs_jobs_or_slurm(tmp_path, monkeypatch):
+    import vwsim.sweep as sweep_module
+
+    grid = write_grid(tmp_path, """
+        [grid]
+        "adhesion.u_mod" = [2.0, 4.0]
+        [slurm]
+        time = "1:00:00"
+    """)
+    res = cli(grid, "-o", tmp_path / "out")
+    assert res.exit_code == 2 and "[slurm] table" in res.output and "--jobs" in res.output
+    assert not (tmp_path / "out").exists()  # nothing written
+    assert cli(grid, "-o", tmp_path / "out", "--dry-run").exit_code == 0  # a plan is always fine
+    # without a [slurm] table, no --jobs means one worker per core
+    seen = {}
+    monkeypatch.setattr(sweep_module, "available_cores", lambda: 3)
+    monkeypatch.setattr(sweep_module, "run_local", lambda runs, workers, **kw: seen.setdefault("w", workers) and True)
+    plain = write_grid(tmp_path, """
+        [grid]
+        "adhesion.u_mod" = [2.0]
+    """, name="plain.toml")
+    cli(plain, "-o", tmp_path / "plain")
+    assert seen["w"] == 3
+
+
+def test_hms_formats_durations():
+    from vwsim.cli import hms
+
+    assert hms(0) == "0:00:00" and hms(3725.4) == "1:02:05" and hms(float("inf")) == "-:--:--"

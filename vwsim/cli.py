@@ -158,16 +158,24 @@ def run(case_file: Path, outdir: Path | None, resume: bool, overwrite: bool, ove
         sys.exit(130)
 
 
+def hms(seconds: float) -> str:
+    """h:mm:ss of a duration ("-:--:--" when unknown)."""
+    if not seconds < float("inf") or seconds < 0:
+        return "-:--:--"
+    s = int(round(seconds))
+    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
+
+
 def _progress_reporters(quiet: bool):
     """A progress line on a terminal (steps, ETA, steps/s, chi); periodic plain lines otherwise (Slurm logs)."""
     if quiet:
         return None, None
+    import time
+
     tty = sys.stderr.isatty()
-    state = {"last": 0.0}
+    state = {"last": 0.0, "start": time.monotonic()}
 
     def progress(step, total, chi, rate):
-        import time
-
         now = time.monotonic()
         if not tty and now - state["last"] < 30 and step < total:
             return
@@ -175,8 +183,10 @@ def _progress_reporters(quiet: bool):
         eta = (total - step) / rate if rate > 0 else float("inf")
         width = 30
         filled = int(width * step / total)
-        line = (f"[{'#' * filled}{'.' * (width - filled)}] {step}/{total} steps  "
-                f"{rate:.0f} steps/s  ETA {eta:.0f} s  chi {chi:.3f}")
+        line = (f"[{'#' * filled}{'.' * (width - filled)}] {step}/{total} steps  {rate:.0f} steps/s  "
+                f"elapsed {hms(now - state['start'])}  ETA {hms(eta)}  chi {chi:.3f}")
+        if not tty:  # a log file (Slurm, a sweep job's run.log): when each line was written
+            line = time.strftime("%Y-%m-%d %H:%M:%S ") + line
         click.echo(("\r" + line) if tty else line, err=True, nl=not tty)
 
     def log(msg):
@@ -190,7 +200,8 @@ def _progress_reporters(quiet: bool):
 @click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Sweep folder (default: runs/<grid file stem>).")
 @click.option("-j", "--jobs", type=click.IntRange(min=1), default=None,
-              help="Run the jobs locally on N processes, one numba thread each (default 1).")
+              help="Run the jobs here on N processes (default: the cores; a file with a [slurm] table "
+                   "needs --jobs or --slurm). Each job gets the cores left to it.")
 @click.option("--slurm", is_flag=True, help="Write DIR/sweep.sbatch, a Slurm job array of the jobs still to run.")
 @click.option("--submit", is_flag=True, help="With --slurm: submit it with sbatch and record the task ids.")
 @click.option("--dry-run", is_flag=True, help="List the jobs and what would happen to each; write nothing.")
@@ -208,7 +219,7 @@ def sweep(grid_file: Path, outdir: Path | None, jobs: int | None, slurm: bool, s
         raise click.UsageError("--submit needs --slurm")
     if slurm and jobs is not None:
         raise click.UsageError("--jobs runs the jobs here; with --slurm, Slurm runs them")
-    sys.exit(sweep_main(grid_file, outdir, workers=jobs or 1, slurm=slurm, do_submit=submit, dry_run=dry_run,
+    sys.exit(sweep_main(grid_file, outdir, workers=jobs, slurm=slurm, do_submit=submit, dry_run=dry_run,
                         echo=click.echo))
 
 

@@ -132,6 +132,7 @@ class Sweep:
     varied: tuple[str, ...]
     jobs: tuple[Job, ...]
     slurm: SlurmSettings = field(default_factory=SlurmSettings)
+    has_slurm_table: bool = False  # the file has a [slurm] table: it is meant for a cluster
 
     @property
     def name(self) -> str:
@@ -346,7 +347,7 @@ def load_sweep(path: str | Path) -> Sweep:
                               "points must differ in more than run.steps")
         seen[job.job_id] = job
         jobs.append(job)
-    return Sweep(path, tuple(grid) + tuple(zipped), tuple(jobs), slurm)
+    return Sweep(path, tuple(grid) + tuple(zipped), tuple(jobs), slurm, has_slurm_table="slurm" in raw)
 
 
 # ---------------------------------------------------------------------------
@@ -544,9 +545,9 @@ def job_table(runs: list[JobRun]) -> str:
 
 
 def run_command(job_dir: Path) -> list[str]:
-    """The command that runs (or resumes) one job: ``vwsim run case.toml -o DIR --resume --quiet``."""
-    return [sys.executable, "-m", "vwsim.cli", "run", str(job_dir / "case.toml"), "-o", str(job_dir),
-            "--resume", "--quiet"]
+    """The command that runs (or resumes) one job: ``vwsim run case.toml -o DIR --resume``; its
+    progress lines (time-stamped, every 30 s) go to the job's run.log."""
+    return [sys.executable, "-m", "vwsim.cli", "run", str(job_dir / "case.toml"), "-o", str(job_dir), "--resume"]
 
 
 def job_environment(threads: int = 1) -> dict[str, str]:
@@ -749,11 +750,20 @@ def submit(script: Path) -> str:
 # the command
 
 
-def sweep_main(grid_file: Path, outdir: Path | None, *, workers: int = 1, slurm: bool = False,
+def sweep_main(grid_file: Path, outdir: Path | None, *, workers: int | None = 1, slurm: bool = False,
                do_submit: bool = False, dry_run: bool = False,
                echo: Callable[[str], None] = print) -> int:
-    """``vwsim sweep``: returns the exit status (0 all completed, 1 some did not, 130 interrupted)."""
+    """``vwsim sweep``: returns the exit status (0 all completed, 1 some did not, 130 interrupted).
+
+    ``workers`` None (no --jobs given): the cores this process may use; a sweep file with a
+    [slurm] table then needs --slurm or an explicit --jobs (on a cluster, the machine that
+    runs it is a login node), else ConfigError (exit 2)."""
     sweep = load_sweep(grid_file)
+    if workers is None:
+        if sweep.has_slurm_table and not slurm and not dry_run:
+            raise ConfigError(str(grid_file), "has a [slurm] table: give --slurm [--submit] to run it as a Slurm "
+                                              "job array, or --jobs N to run it on this machine")
+        workers = available_cores()
     outdir = outdir if outdir is not None else Path("runs") / sweep.name
     runs = plan(sweep, outdir)
     todo = [r for r in runs if r.action in ("new", "resume")]

@@ -211,9 +211,14 @@ class Simulation:
 
     @classmethod
     def from_checkpoint(cls, case: Case, arrays: dict, attrs: dict) -> "Simulation":
-        if attrs.get("physics") != _physics_signature(case):
-            raise CheckpointError("checkpoint.h5 was written by a different case (only run.steps and the "
-                                  "output cadence may change on --resume); start a new run folder")
+        theirs, ours = attrs.get("physics") or {}, _physics_signature(case)
+        if theirs != ours:
+            keys = sorted({f"{s}.{k}" for s in set(theirs) | set(ours)
+                           for k in set(theirs.get(s, {})) | set(ours.get(s, {}))
+                           if theirs.get(s, {}).get(k, "<unset>") != ours.get(s, {}).get(k, "<unset>")})
+            raise CheckpointError("checkpoint.h5 was written by a different case (" + ", ".join(keys[:6])
+                                  + (", ..." if len(keys) > 6 else "") + " differ; only run.steps, the stops "
+                                  "and the output cadence may change on --resume); start a new run folder")
         return cls(case, arrays["x"], arrays["faces"], arrays["particle_body"], arrays["particle_faces"],
                    arrays["inertia"], attrs["particle_mass"], arrays["c"], arrays["q"], v=arrays["v"],
                    vc=arrays["vc"], Lb=arrays["Lb"], q_initial=arrays["q_initial"], step=attrs["step"],
