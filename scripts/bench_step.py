@@ -18,7 +18,7 @@ long under make bench.
 a timer around each call, and times the vertex update a second time right after the first
 (``kick_open`` on hot caches, with zero step so the state does not move): what each part costs
 inside the step, where it runs after the others, against the same call on caches it has just
-filled (docs/performance_notes.md, session 6).
+filled (docs/performance_notes.md, "The step call by call").
 """
 import argparse
 import os

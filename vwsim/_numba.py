@@ -15,7 +15,8 @@
   trajectory depended on where a run's log, frame and checkpoint calls cut it (tested now:
   ``test_split_advance_is_bit_identical``).
 
-Measured with scripts/bench_membrane.py (docs/performance_notes.md, session 4).
+Measured with scripts/bench_membrane.py (docs/performance_notes.md, "Compiler flags and the half-angle
+dihedral").
 """
 import os
 
@@ -25,7 +26,8 @@ import os
 # membrane kernel took 40 ms a call instead of 1.9). OMP_WAIT_POLICY=PASSIVE sleeps at
 # once, but then every parallel region pays a wake-up (~15 us; 75 us a membrane call, 0.09
 # ms a step at 10,242). A short spin, 1,000 rounds, keeps the threads awake across one
-# step's regions and bounds the cost on shared cores (docs/performance_notes.md, session 4).
+# step's regions and bounds the cost on shared cores (docs/performance_notes.md, "OpenMP's
+# wait at barriers").
 # Set before numba starts its OpenMP pool; any wait setting already in the environment
 # wins. KMP_BLOCKTIME=0 is the passive policy of Intel's OpenMP, if numba uses that one.
 if not any(k in os.environ for k in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "KMP_BLOCKTIME")):
