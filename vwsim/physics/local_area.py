@@ -8,7 +8,7 @@ over the vertices i, with A_i the vertex area and A_i0 its reference. For small 
 eps_i = A_i / A_i0 - 1 this is k_loc * sum_i A_i0 eps_i^2, an area-stretch modulus
 K_A = 2 k_loc, so a patch pulled by a tension sigma (adhesion at contact: sigma = U)
 stretches by eps = sigma / (2 k_loc): 1 % at U = 2 with the run's default k_loc = 100
-(membrane.k_local_area; 50 until session 5, docs/mesh_upkeep.md).
+(membrane.k_local_area; why 100 and not 50: docs/mesh_upkeep.md).
 
 Vertex area
 -----------
