@@ -52,10 +52,11 @@ from pathlib import Path
 
 import numpy as np
 
+from vwsim.config import SCHEMES
+
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs" / "paper" / "fig4"
 SIDES = ("outside", "inside")
-SCHEMES = ("vertex_to_surface", "vertex_to_vertex", "analytic_sphere")
 MESHES = CONFIGS / "meshes"
 CHI0 = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]   # the full set's windows (the configs' [zip])
 CENTRES = {"outside": (0.0, 0.0, 1.3), "inside": (0.0, 0.0, 0.695)}

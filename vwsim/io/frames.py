@@ -16,12 +16,13 @@ always lists exactly the frames that are complete.
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import meshio
 import numpy as np
+
+from vwsim.cache import write_text_atomic
 
 
 class FrameWriter:
@@ -56,9 +57,7 @@ class FrameWriter:
         for t, part, f in sorted(self.entries, key=lambda e: (e[0], e[1])):
             lines.append(f'    <DataSet timestep="{t:.10g}" group="" part="{part}" file={quoteattr(f)}/>')
         lines += ["  </Collection>", "</VTKFile>", ""]
-        tmp = self.index.with_suffix(".pvd.tmp")
-        tmp.write_text("\n".join(lines))
-        os.replace(tmp, self.index)
+        write_text_atomic(self.index, "\n".join(lines))
 
 
 class XdmfFrameWriter:
@@ -127,9 +126,7 @@ class XdmfFrameWriter:
                 out.append("        </Grid>")
             out.append("      </Grid>")
         out += ["    </Grid>", "  </Domain>", "</Xdmf>", ""]
-        tmp = self.index.with_suffix(".xdmf.tmp")
-        tmp.write_text("\n".join(out))
-        os.replace(tmp, self.index)
+        write_text_atomic(self.index, "\n".join(out))
 
 
 def _describe_group(g) -> dict:

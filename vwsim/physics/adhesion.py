@@ -59,14 +59,11 @@ from vwsim.geometry.closest_point import (_count_box_cells, _fill_box_cells, _tr
                                           feature_pseudonormals, grid_geometry, nearest_point, vertex_pseudonormals)
 from vwsim.geometry.rotation import quat_to_matrix
 from vwsim.geometry.topology import build_topology
-from vwsim.physics.local_area import AREAS, _add_weighted_area_forces, _vertex_areas
+from vwsim.config import BOND_SIGNS, QUADRATURES, SCHEMES, VERTEX_AREAS
+from vwsim.physics.local_area import _add_weighted_area_forces, _vertex_areas
 
-SCHEMES = ("vertex_to_surface", "vertex_to_vertex", "analytic_sphere")
-BOND_SIGNS = ("one_ring", "vertex_normal")  # vertex_to_vertex: how inside is judged
 _NO_CSR = np.empty(0, dtype=np.int64)  # vertex_faces not given: the area pass scans every face
 _NO_AREA = np.empty(0, dtype=np.float64)  # area != "reference": A_i from the mesh
-VERTEX_AREAS = ("reference",) + AREAS
-QUADRATURES = ("auto", "edge_midpoints", "vertices")
 
 
 def default_cutoff(mean_edge_length: float, paper_cutoff: float = 0.05) -> float:

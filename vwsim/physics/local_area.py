@@ -73,11 +73,12 @@ docs/mesh_upkeep.md compares the two.
 import numpy as np
 
 from vwsim._numba import jit
+from vwsim.config import VERTEX_AREAS
 
 DEFAULT_K_LOC = 50.0
 """Default local area modulus (energy / length^2): eps = U / (2 k_loc) = 2 % at U = 2."""
 
-AREAS = ("voronoi", "barycentric")
+AREAS = VERTEX_AREAS[1:]  # "voronoi", "barycentric": the mesh's own vertex areas (config's vocabulary)
 """The vertex-area definitions, see the module docstring."""
 
 
