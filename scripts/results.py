@@ -4,6 +4,7 @@
     python scripts/results.py collect [--runs ~/vwsim-runs/paper] [--only fig6,fig5_s2]
     python scripts/results.py verdicts      # docs/results/verdicts.md and docs/validation.md's table
     python scripts/results.py rates         # simulated time per wall second of each collected job
+    python scripts/results.py s1            # Fig. S1: E_bend / (8 pi kappa_b) against chi, figS1/ebend_vs_chi.png
 
 ``collect`` copies each finished job of <runs>/<figure>/ (a sweep folder of `vwsim sweep
 configs/paper/<figure>.toml`) into docs/results/<figure>/<job>/: its resolved case.toml,
@@ -283,6 +284,36 @@ def rates_table(jobs: list[Job]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def plot_s1() -> Path | None:
+    """E_bend / (8 pi kappa_b) against chi along each collected Fig. S1 trajectory."""
+    import tomllib
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vwsim.io.observables import read_observables
+
+    folders = sorted(p.parent for p in (RESULTS / "figS1").glob("*/summary.json"))
+    if not folders:
+        return None
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for f in folders:
+        o = read_observables(f / "observables.csv")
+        kappa = tomllib.loads((f / "case.toml").read_text())["vesicle"]["kappa_b"]
+        ax.plot(o["wrapping_fraction"], o["energy_bending"] / (8 * math.pi * kappa), ".-", ms=3, label=f.name)
+    ax.set_xlabel("wrapping fraction chi")
+    ax.set_ylabel("E_bend / (8 pi kappa_b)")
+    ax.set_title("Fig. S1 at 10,242 / 702 (every t = 5)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    out = RESULTS / "figS1" / "ebend_vs_chi.png"
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -292,12 +323,15 @@ def main(argv=None) -> int:
     c.add_argument("--suffix", default="", help="appended to each figure's folder name in docs/results")
     sub.add_parser("verdicts", help="write docs/results/verdicts.md and docs/validation.md's table")
     sub.add_parser("rates", help="simulated time per wall second of each collected job")
+    sub.add_parser("s1", help="Fig. S1: E_bend / (8 pi kappa_b) against chi (figS1/ebend_vs_chi.png)")
     args = ap.parse_args(argv)
     if args.cmd == "collect":
         only = [s for s in args.only.split(",") if s]
         print(f"{collect(args.runs, only, args.suffix)} jobs collected into {RESULTS}")
     elif args.cmd == "rates":
         print(rates_table(load_jobs()), end="")
+    elif args.cmd == "s1":
+        print(plot_s1() or "no figS1 jobs collected")
     else:
         print(write_verdicts(), end="")
     return 0
