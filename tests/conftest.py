@@ -1,4 +1,4 @@
-"""Test-session set-up.
+"""Set-up for the whole test run.
 
 - numba's thread pool holds at least two threads, so the tests that compare one thread with
   two (tests/test_membrane_forces.py, tests/test_run.py) compare 1 with 2 on every machine,

@@ -274,7 +274,7 @@ def test_fused_kernel_gives_the_same_bits_on_one_and_two_threads():
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip(f"numba's pool has {numba.config.NUMBA_NUM_THREADS} thread "
-                    "(NUMBA_NUM_THREADS set below 2 before the session): no 2 to compare with 1")
+                    "(NUMBA_NUM_THREADS set below 2 before pytest started): no 2 to compare with 1")
     x, f = jittered_icosphere(seed=11)
     topo = build_topology(f, len(x))
     p = all_terms(x, f, seed=2)

@@ -306,7 +306,7 @@ def test_one_thread_and_two_give_the_same_run(tmp_path):
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip(f"numba's pool has {numba.config.NUMBA_NUM_THREADS} thread "
-                    "(NUMBA_NUM_THREADS set below 2 before the session): no 2 to compare with 1")
+                    "(NUMBA_NUM_THREADS set below 2 before pytest started): no 2 to compare with 1")
     out = {}
     for n in (1, 2):
         path = write_case(tmp_path, steps=120, name=f"t{n}.toml")
