@@ -23,6 +23,7 @@ import math
 import os
 import signal
 import time
+from collections import deque
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Mapping
@@ -127,16 +128,19 @@ def run_case(source: str | Path | Mapping | Case, outdir: str | Path | None = No
 RUN_LOCK = ".run.lock"
 
 
-def _stopped_early(summary: dict, cfg) -> bool:
-    """Did this completed run end at an early stop (run.stop_at_chi, stop_when_engulfed,
-    settle_window) that the case still asks for? A case whose stop keys changed goes on from
-    the checkpoint."""
+def stopped_under(summary: dict, stop_rule: dict | None) -> bool:
+    """Did this run end at an early stop (run.stop_at_chi, stop_when_engulfed, settle_window)
+    under ``stop_rule`` (RunConfig.stop_rule; None: any rule)? A case whose stop keys changed
+    goes on from the checkpoint (vwsim run --resume, vwsim sweep)."""
     if not summary.get("stopped"):
         return False
+    if stop_rule is None:
+        return True
     if "stop_rule" in summary:
-        return summary["stop_rule"] == cfg.stop_rule
+        return summary["stop_rule"] == stop_rule
     final = summary.get("final") or {}  # a summary from before stop_rule was recorded
-    return cfg.stop_at_chi > 0.0 and float(final.get("wrapping_fraction", -math.inf)) >= cfg.stop_at_chi
+    at = stop_rule.get("stop_at_chi", 0.0)
+    return at > 0.0 and float(final.get("wrapping_fraction", -math.inf)) >= at
 
 
 class SettleWatch:
@@ -146,7 +150,7 @@ class SettleWatch:
     def __init__(self, window: float, tol: float):
         self.window, self.tol = window, tol
         self.t0: float | None = None
-        self.rows: list[tuple[float, float]] = []
+        self.rows: deque[tuple[float, float]] = deque()
 
     def push(self, t: float, chi: float) -> bool:
         """Record a logged row; True when chi has settled."""
@@ -156,7 +160,7 @@ class SettleWatch:
             self.t0 = t
         self.rows.append((t, chi))
         while self.rows and self.rows[0][0] < t - self.window:
-            self.rows.pop(0)
+            self.rows.popleft()
         if t - self.t0 < self.window or not all(math.isfinite(c) for _, c in self.rows):
             return False
         chis = [c for _, c in self.rows]
@@ -241,7 +245,7 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
         if summary_path.exists():
             summary = json.loads(summary_path.read_text())
             if summary.get("status") == "completed" and (
-                    sim.step_count >= cfg.steps or _stopped_early(summary, cfg)):
+                    sim.step_count >= cfg.steps or stopped_under(summary, cfg.stop_rule)):
                 return RunResult(outdir, "completed", sim.step_count, summary)
     if sim is None:
         from vwsim.assemble import build_case_meshes

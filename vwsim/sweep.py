@@ -46,7 +46,7 @@ import tomli_w
 
 from vwsim.config import MESH_SUFFIXES, RUN_LENGTH_KEYS, case_from_dict, read_toml, set_dotted
 from vwsim.errors import ConfigError, VwsimError
-from vwsim.run import folder_is_running
+from vwsim.run import folder_is_running, stopped_under
 
 SWEEP_KEYS = ("base", "grid", "zip", "slurm")
 SLURM_KEYS = ("partition", "time", "cpus_per_task", "mem", "account", "qos", "max_parallel", "extra", "setup")
@@ -410,15 +410,9 @@ def job_state(job_dir: Path, target_steps: int, stop_rule: dict | None = None) -
     status, steps = str(summary.get("status")), summary.get("steps")
     steps = steps if isinstance(steps, int) else None
     if status == "unstable" or (status == "completed" and (
-            (steps is not None and steps >= target_steps) or _stopped_under(summary, stop_rule))):
+            (steps is not None and steps >= target_steps) or stopped_under(summary, stop_rule))):
         return status, steps, "skip"
     return status, steps, "resume" if has_checkpoint else "new"
-
-
-def _stopped_under(summary: dict, stop_rule: dict | None) -> bool:
-    if not summary.get("stopped"):
-        return False
-    return stop_rule is None or "stop_rule" not in summary or summary["stop_rule"] == stop_rule
 
 
 def _same_job(job_dir: Path, job: Job) -> bool:
