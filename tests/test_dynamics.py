@@ -398,8 +398,10 @@ def test_edge_flips_at_finite_temperature_do_not_pump_energy():
     a move that keeps the Boltzmann distribution changes the energy by zero on average, so the
     mean energy change of the flip sweeps must be within 3 standard errors of 0.
 
-    At kT > 0 Simulation.flip_edges makes Metropolis flips (vwsim.dynamics.mc_flips). Measured:
-    +4.7e-5 +- 8.8e-5 per pass (0.09 +- 0.18 kT, 750 passes, 23 flips each). The Delaunay
+    At kT > 0 Simulation.flip_edges makes Metropolis flips (vwsim.dynamics.mc_flips). Measured
+    with the thermal defaults (a fifth of the edges proposed per pass, tethers 0.75-1.35):
+    +3.5e-5 +- 4.0e-5 per pass with a flip (0.07 +- 0.08 kT, 718 of 750 passes, 3.7 flips per
+    pass). With every edge proposed and tethers 0.6-1.4: +4.7e-5 +- 8.8e-5 (23 flips). The Delaunay
     sweep it replaced there applied every flip whatever its energy change and pumped
     +3.4e-4 +- 0.6e-4 per sweep (~0.7 kT, 274 sweeps)."""
     sim = simulation({"adhesion": {"u_mod": 0.0}, "thermal": {"kT": KT}, "membrane": {"flip_every": 20}})

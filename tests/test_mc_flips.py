@@ -385,12 +385,13 @@ def test_thermal_simulation_flips_by_metropolis_reproducibly(monkeypatch):
     monkeypatch.setattr(simulation, "flip_topology", no_delaunay)
     raw = {"run": {"name": "mc", "steps": 1, "dt": 0.002, "seed": 4}, "vesicle": {"vertices": 162},
            "particle": {"shape": "sphere", "vertices": 42, "gap": 0.3}, "adhesion": {"u_mod": 0.0},
-           "membrane": {"flip_every": 10}, "thermal": {"kT": 2e-3}}  # ~30 flips in 400 steps
+           "membrane": {"flip_every": 10, "flip_fraction": 1.0}, "thermal": {"kT": 2e-3}}
+    # 23 flips in 1,200 steps: the icosphere's regular cells have none to make at first
     case = case_from_dict(raw)
     meshes = build_case_meshes(case)
     a, b = Simulation.from_case(case, meshes), Simulation.from_case(case, meshes)
-    a.advance(400)
-    b.advance(400)
+    a.advance(1200)
+    b.advance(1200)
     assert a.flips_total > 0
     assert a.flips_total == b.flips_total and a.observables()["edge_flips"] == a.flips_total
     assert np.array_equal(a.topology.faces, b.topology.faces) and np.array_equal(a.x, b.x)

@@ -329,13 +329,18 @@ def test_quality_by_hand_on_stretched_octahedron():
     assert vertex_areas(pts, faces) == pytest.approx(voronoi)
     off = mesh_quality(pts, faces, voronoi * [1, 1, 1, 1.25, 1, 0.8])
     assert off.max_area_change == pytest.approx(0.25)
+    # A / A0 - 1 = 0 (x3), 1/1.25 - 1 = -0.2, 0, 1/0.8 - 1 = 0.25
+    assert off.rms_area_change == pytest.approx(np.sqrt((0.2**2 + 0.25**2) / 6))
     assert q.min_angle_deg == pytest.approx(apex)
     assert q.max_angle_deg == pytest.approx((180 - apex) / 2)
     assert q.edge_length_mean == pytest.approx(lengths.mean())
     assert q.edge_length_spread == pytest.approx(lengths.std() / lengths.mean())
     assert q.max_area_change == pytest.approx(0.25)
+    # barycentric 2 against 2 (x5) and 1.6: 0 (x5), 0.25
+    assert q.rms_area_change == pytest.approx(0.25 / np.sqrt(6))
     assert q.n_inverted == 0
     assert np.isnan(mesh_quality(pts, faces).max_area_change)
+    assert np.isnan(mesh_quality(pts, faces).rms_area_change)
 
 
 def test_quality_detects_folded_faces():

@@ -145,6 +145,7 @@ class MembraneConfig:
 
     model: str = "vwsim"
     flip_every: int = 20
+    flip_fraction: float = 1.0  # kT > 0: the share of the edges each Metropolis pass proposes
     k_local_area: float = 100.0
     k_tether: float = 10.0
     tether_min: float = 0.6
@@ -436,10 +437,18 @@ PAPER_MEMBRANE = {"k_local_area": 0.0, "k_tether": 1.0}
 are the least upkeep a mesh under adhesion runs with, docs/mesh_upkeep.md)."""
 
 
-def _parse_membrane(sec: dict) -> MembraneConfig:
+THERMAL_MEMBRANE = {"k_tether": 500.0, "tether_min": 0.75, "tether_max": 1.35, "flip_fraction": 0.2}
+"""thermal.kT > 0 with membrane.model = "vwsim": the defaults it changes. Tether walls that a
+thermal vertex does not cross (rms overshoot sqrt(kT / 2 k) = 2.6 % of the mean edge at 10,242
+vertices), in a window with l_max / l_min = 1.8 < 2, in which no triangle can degenerate;
+a Metropolis pass proposes a fifth of the edges (docs/mesh_upkeep.md, "Thermal upkeep")."""
+
+
+def _parse_membrane(sec: dict, thermal: bool = False) -> MembraneConfig:
+    """The [membrane] table; ``thermal`` (kT > 0) selects THERMAL_MEMBRANE's defaults for model "vwsim"."""
     _check_keys(sec, "membrane", _fields(MembraneConfig))
     model = _choice("membrane.model", sec.get("model", MembraneConfig.model), MEMBRANE_MODELS)
-    d = MembraneConfig(model=model, **(PAPER_MEMBRANE if model == "paper" else {}))
+    d = MembraneConfig(model=model, **(PAPER_MEMBRANE if model == "paper" else THERMAL_MEMBRANE if thermal else {}))
     if model == "paper" and _number("membrane.k_local_area", sec.get("k_local_area", 0.0), ge=0) > 0:
         raise ConfigError("membrane.k_local_area",
                           "membrane.model = 'paper' has no local area constraint: leave k_local_area out "
@@ -451,6 +460,7 @@ def _parse_membrane(sec: dict) -> MembraneConfig:
     return MembraneConfig(
         model=model,
         flip_every=_integer("membrane.flip_every", sec.get("flip_every", d.flip_every), ge=0),
+        flip_fraction=_number("membrane.flip_fraction", sec.get("flip_fraction", d.flip_fraction), gt=0, le=1),
         k_local_area=_number("membrane.k_local_area", sec.get("k_local_area", d.k_local_area), ge=0),
         k_tether=_number("membrane.k_tether", sec.get("k_tether", d.k_tether), ge=0),
         tether_min=tmin, tether_max=tmax,
@@ -593,9 +603,12 @@ def case_from_dict(raw: Mapping, *, default_name: str = "case", base_dir: str | 
             raise _unknown(k, k, SECTIONS)
     base_dir = Path(base_dir)
     particle = _parse_particle(_section(raw, "particle"), base_dir)
-    membrane = _parse_membrane(_section(raw, "membrane"))
-    adhesion = _parse_adhesion(_section(raw, "adhesion"), membrane)
     thermal = _parse_simple(ThermalConfig, _section(raw, "thermal"), "thermal", {"kT": {"ge": 0}})
+    membrane = _parse_membrane(_section(raw, "membrane"), thermal=thermal.kT > 0)
+    adhesion = _parse_adhesion(_section(raw, "adhesion"), membrane)
+    if thermal.kT == 0 and membrane.flip_fraction != 1.0:
+        raise ConfigError("membrane.flip_fraction", "applies to the Metropolis flips at thermal.kT > 0; at kT = 0 "
+                                                    "the Delaunay sweep flips every non-Delaunay edge")
     if membrane.drag == "per_area" and thermal.kT > 0:
         raise ConfigError("membrane.drag", "'per_area' is deterministic only (its noise would need a mass per "
                                            "vertex); use it with thermal.kT = 0")

@@ -72,6 +72,8 @@ KEYS: dict[str, tuple[str, str, str]] = {
     "units.energy_kBT": ("kBT", "> 0", "kappa_b in kBT (reports only)"),
     "membrane.model": ("", ", ".join(C.MEMBRANE_MODELS), "vwsim's membrane, or the paper's as printed"),
     "membrane.flip_every": ("steps", "integer >= 0", "edge flips every this many steps (0: none)"),
+    "membrane.flip_fraction": ("", "number in (0, 1]", "kT > 0: the share of the edges, drawn at random, that "
+                               "each Metropolis flip pass proposes (kT = 0 flips every non-Delaunay edge)"),
     "membrane.k_local_area": ("E0 / l0^2", ">= 0", "local area constraint modulus"),
     "membrane.k_tether": ("E0 / l0^2", ">= 0", "tether wall modulus"),
     "membrane.tether_min": ("mean edge", "< 1", "lower tether bound"),
@@ -101,7 +103,9 @@ OUTPUT_COLUMNS: dict[str, tuple[str, str]] = {
     "contact_vertices": ("", "membrane vertices within the cutoff"),
     "energy_local_area": ("E0", "E_loc"), "energy_tether": ("E0", "tether walls"),
     "min_angle_deg": ("deg", "smallest triangle angle"), "edge_spread": ("", "edge-length spread (std / mean)"),
-    "max_local_area_change": ("", "max |A_i / A_i0 - 1|"), "inverted_faces": ("", "inverted triangles"),
+    "max_local_area_change": ("", "max |A_i / A_i0 - 1|"),
+    "local_area_rms": ("", "rms of A_i / A_i0 - 1 over the vertices (at kT > 0: equipartition gives "
+                           "sqrt(kT / (2 k_loc A_i0)))"), "inverted_faces": ("", "inverted triangles"),
     "edge_flips": ("", "flips since the last row"), "max_dihedral_deg": ("deg", "largest dihedral angle"),
     "coverage": ("", "particle area share with membrane within one mean edge"),
     "engulfed": ("", "1 when coverage >= 0.95"),
@@ -127,8 +131,11 @@ def _default(key: str) -> str:
     if name not in d[sec]:
         return "-"
     v = d[sec][name]
-    return str(v).lower() if isinstance(v, bool) else repr(v) if isinstance(v, str) else f"{v:g}" \
+    text = str(v).lower() if isinstance(v, bool) else repr(v) if isinstance(v, str) else f"{v:g}" \
         if isinstance(v, float) else str(v)
+    if sec == "membrane" and name in C.THERMAL_MEMBRANE:
+        text += f" (kT > 0: {C.THERMAL_MEMBRANE[name]:g})"
+    return text
 
 
 def case_file_md() -> str:

@@ -339,14 +339,16 @@ class Simulation:
         """One flip call between steps; returns the number of edges flipped.
 
         kT == 0: the Delaunay sweep of vwsim.geometry.flips (the deterministic model).
-        kT > 0: a Metropolis pass of vwsim.dynamics.mc_flips, accepting each flip with
+        kT > 0: a Metropolis pass of vwsim.dynamics.mc_flips over ``membrane.flip_fraction``
+        of the edges (drawn at random), accepting each flip with
         min(1, exp(-dE / kT)), dE the exact change of e_potential (membrane terms, and the
         adhesion and umbrella terms when E_adh depends on the triangulation), so the flips
         keep the Boltzmann distribution; its random numbers come from self.rng.
         """
         if self.kT > 0:
             adhesion = adhesion_flip_terms(self.adhesion, self.x, self.topology, self.c[0], self.q)
-            new, stats = mc_flip_topology(self.x, self.topology, self.membrane, self.kT, self.rng, **adhesion)
+            new, stats = mc_flip_topology(self.x, self.topology, self.membrane, self.kT, self.rng,
+                                          fraction=self.case.membrane.flip_fraction, **adhesion)
         else:
             new, stats = flip_topology(self.x, self.topology)
         if stats.n_flipped:
@@ -401,7 +403,7 @@ class Simulation:
             "max_local_area_change": quality.max_area_change, "inverted_faces": quality.n_inverted,
             "max_dihedral_deg": self.max_dihedral_deg(),
             "edge_flips": self._flips_since_log,
-            "coverage": cov, "engulfed": int(is_engulfed(cov)),
+            "coverage": cov, "engulfed": int(is_engulfed(cov)), "local_area_rms": quality.rms_area_change,
         }
         self._flips_since_log = 0
         if finite_only:

@@ -7,6 +7,9 @@
 * max_area_change = max_i |A_i / A_i0 - 1| with A_i the vertex area the local area
   constraint holds (Voronoi by default, or barycentric; see
   :mod:`vwsim.physics.local_area`) and A_i0 its reference; NaN without reference.
+* rms_area_change = sqrt(mean_i (A_i / A_i0 - 1)^2), the spread of the same ratios (at
+  kT > 0 to be compared with equipartition, sqrt(kT / (2 k_loc A_i0)); NaN without
+  reference).
 * n_inverted: faces whose normal n_f points against the local surface: the sum over its
   three corners of the vertex's area-weighted normal, with this face's own contribution
   removed, has a negative dot with n_f (so n_f is judged by the faces around its corners).
@@ -30,13 +33,14 @@ class MeshQuality:
     edge_length_spread: float
     max_area_change: float
     n_inverted: int
+    rms_area_change: float
 
 
 @jit
 def _mesh_quality(vertices, faces, reference_areas, voronoi, out):
-    """Fill out (float64 (6,)) with min angle, max angle (degrees), edge mean, edge
+    """Fill out (float64 (7,)) with min angle, max angle (degrees), edge mean, edge
     std/mean, max |A_i/A_i0 - 1| (NaN if reference_areas is empty; A_i Voronoi if
-    ``voronoi`` else barycentric) and n_inverted."""
+    ``voronoi`` else barycentric), n_inverted and the rms of A_i/A_i0 - 1."""
     n = vertices.shape[0]
     nf = faces.shape[0]
     face_normal = np.empty((nf, 3))
@@ -103,10 +107,15 @@ def _mesh_quality(vertices, faces, reference_areas, voronoi, out):
     mean_l = sum_l / half_edges
     var_l = max(sum_l2 / half_edges - mean_l * mean_l, 0.0)
     max_change = np.nan
+    rms_change = np.nan
     if reference_areas.shape[0] > 0:
         max_change = 0.0
+        sum_change2 = 0.0
         for i in range(n):
-            max_change = max(max_change, abs(vertex_area[i] / reference_areas[i] - 1.0))
+            change = vertex_area[i] / reference_areas[i] - 1.0
+            max_change = max(max_change, abs(change))
+            sum_change2 += change * change
+        rms_change = np.sqrt(sum_change2 / n)
     n_inverted = 0
     for f in range(nf):
         dot = 0.0
@@ -123,6 +132,7 @@ def _mesh_quality(vertices, faces, reference_areas, voronoi, out):
     out[3] = np.sqrt(var_l) / mean_l if mean_l > 0.0 else np.nan
     out[4] = max_change
     out[5] = n_inverted
+    out[6] = rms_change
 
 
 def mesh_quality(vertices: np.ndarray, faces: np.ndarray, reference_areas=None,
@@ -150,8 +160,8 @@ def mesh_quality(vertices: np.ndarray, faces: np.ndarray, reference_areas=None,
                                                    (len(v),)))
         if not np.all(ref > 0.0):
             raise ValueError("reference_areas must be positive")
-    out = np.empty(6)
+    out = np.empty(7)
     _mesh_quality(v, f, ref, area == "voronoi", out)
     return MeshQuality(min_angle_deg=float(out[0]), max_angle_deg=float(out[1]),
                        edge_length_mean=float(out[2]), edge_length_spread=float(out[3]),
-                       max_area_change=float(out[4]), n_inverted=int(out[5]))
+                       max_area_change=float(out[4]), n_inverted=int(out[5]), rms_area_change=float(out[6]))

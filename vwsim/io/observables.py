@@ -15,7 +15,7 @@ COLUMNS = (
     "particle_wy", "particle_wz", "rotation_angle", "axis_azimuth", "axis_polar", "contact_vertices",
     # vwsim's own, beyond the contract
     "energy_local_area", "energy_tether", "min_angle_deg", "edge_spread", "max_local_area_change",
-    "inverted_faces", "edge_flips", "max_dihedral_deg", "coverage", "engulfed",
+    "inverted_faces", "edge_flips", "max_dihedral_deg", "coverage", "engulfed", "local_area_rms",
 )
 
 
