@@ -47,6 +47,28 @@ def test_helfrich_variance_is_the_bending_equipartition():
         helfrich_mode_variance(1, KT, 0.01)
 
 
+@pytest.mark.parametrize("subdivisions, low", [(4, 0.94), (5, 0.98)])
+def test_one_mode_carries_the_continuum_bending_energy(subdivisions, low):
+    """The unit sphere deformed by e Y_l0 (e = 0.01): E_bend - 8 pi kappa against the
+    continuum (kappa/2) (l-1) l (l+1) (l+2) e^2, l = 2..8. Measured: 0.997 falling to 0.950 at
+    l = 8 on 2,562 vertices, 0.998 to 0.986 on 10,242 (the mesh's dihedral-angle bending
+    converges onto Helfrich's); never above 1.0 (the discrete modes are softer, not stiffer)."""
+    from vwsim.geometry.topology import build_topology
+    from vwsim.physics.bending import bending_energy_forces
+
+    mesh = trimesh.creation.icosphere(subdivisions=subdivisions)
+    v = np.ascontiguousarray(mesh.vertices)
+    theta, phi = np.arccos(np.clip(v[:, 2], -1, 1)), np.arctan2(v[:, 1], v[:, 0])
+    topology = build_topology(np.asarray(mesh.faces, dtype=np.int64), len(v))
+    kappa, e = 0.01, 0.01
+    e0 = bending_energy_forces(v, topology, kappa)[0]
+    for l in range(2, 9):
+        x = np.ascontiguousarray(v * (1 + e * sph_harm_y(l, 0, theta, phi).real)[:, None])
+        ratio = (bending_energy_forces(x, topology, kappa)[0] - e0) / (0.5 * kappa * (l - 1) * l * (l + 1) * (l + 2)
+                                                                      * e**2)
+        assert low <= ratio <= 1.0, (l, ratio)
+
+
 def free_vesicle_spectrum(n_vertices, t_end, dt=0.004, gamma=0.1, l_max=8, seed=3):
     """A free vesicle (no adhesion, kappa_v = 0: area held, volume free) at kT = 5e-4 with
     the default mesh upkeep (local area, tethers, Metropolis flips every 20 steps), sampled
@@ -93,12 +115,11 @@ def spectral_slope(ratio):
 
 @pytest.mark.slow  # 500 time units on 642 vertices, ~30 s
 def test_free_vesicle_spectrum_follows_helfrich_on_642_vertices():
-    """Measured (seed 3): |u_lm|^2 / Helfrich = 1.17, 0.85, 1.21, 1.32 for l = 2..5 (standard
-    errors 0.17, 0.06, 0.10, 0.05); slope -0.95 over l = 2..5. A factor two in kappa, or
-    the wrong curvature convention ((kappa/2) (2H)^2 against kappa H^2), fails it; so does a
-    tension (the slope). Tolerance: 40 % per mode on this coarse mesh (the discrete bending
-    modulus of a thermal 642-vertex mesh is 15-30 % soft at l = 4-5), 0.15 on the slope; no
-    inverted face."""
+    """Measured (seed 3, the thermal upkeep defaults): |u_lm|^2 / Helfrich = 1.00, 1.24,
+    1.22, 1.17 for l = 2..5 (standard errors 0.22, 0.16, 0.08, 0.07); slope -0.95 over
+    l = 2..5. A factor two in kappa, or the wrong curvature convention ((kappa/2) (2H)^2
+    against kappa H^2), fails it; so does a tension (the slope). Tolerance: 40 % per mode on
+    this coarse mesh, 0.15 on the slope; no inverted face."""
     ratio, error, min_angle, max_area, inverted = free_vesicle_spectrum(642, 500.0, l_max=5)
     for l in range(2, 6):
         assert abs(ratio[l] - 1) < 0.4, (l, ratio[l], error[l])
@@ -109,12 +130,14 @@ def test_free_vesicle_spectrum_follows_helfrich_on_642_vertices():
 @pytest.mark.validate
 @pytest.mark.timeout(1800)  # 1,500 time units on 2,562 vertices, ~6 min
 def test_free_vesicle_spectrum_follows_helfrich_on_2562_vertices():
-    """The issue's test at 2,562 vertices. Measured (seed 3, t = 1,500): ratios 1.00, 0.93,
-    1.22, 1.11, 1.15 for l = 2..6 (standard errors 0.12, 0.08, 0.07, 0.05, 0.04), slope -0.96
-    over l = 2..8. The same modes of a static icosphere deformed by one Y_l0 carry 0.96-1.00
-    of the continuum energy (docs/validation.md, "Thermal membranes"), so the 11-22 % excess at
-    l >= 4 is the thermal, randomly triangulated mesh's softer discrete bending, not the
-    integrator. Tolerance: 30 % per mode for l = 2..6, 0.1 on the slope; no inverted face."""
+    """The issue's test at 2,562 vertices. Measured (seed 3, t = 1,500, the thermal upkeep
+    defaults): ratios 0.81, 1.10, 1.12, 1.15, 1.22 for l = 2..6 (standard errors 0.11, 0.06,
+    0.08, 0.06, 0.03), 1.17 and 1.18 at l = 7, 8; slope -0.94 over l = 2..8; smallest angle
+    24.3 deg. A static icosphere deformed by one Y_l0 carries 0.95-1.00 of the continuum
+    energy for l <= 8 (test_one_mode_carries_the_continuum_bending_energy), so the 10-22 %
+    excess at l >= 3 is the thermal, randomly triangulated mesh's softer discrete bending,
+    not the integrator. Tolerance: 30 % per mode for l = 2..6, 0.1 on the slope; no inverted
+    face."""
     ratio, error, min_angle, max_area, inverted = free_vesicle_spectrum(2562, 1500.0)
     for l in range(2, 7):
         assert abs(ratio[l] - 1) < 0.3, (l, ratio[l], error[l])
