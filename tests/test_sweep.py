@@ -1065,3 +1065,36 @@ def test_hms_formats_durations():
     from vwsim.cli import hms
 
     assert hms(0) == "0:00:00" and hms(3725.4) == "1:02:05" and hms(float("inf")) == "-:--:--"
+
+
+@pytest.mark.timeout(1200)  # two real sweeps of tiny cases
+def test_a_truncated_checkpoint_fails_its_job_only_and_is_kept(tmp_path):
+    """A job interrupted after its checkpoint, whose checkpoint.h5 was then cut short (a full
+    disk, a copy stopped midway): the rerun sweep reports that job as failed, naming the file
+    and how to start it afresh, exits 1, completes the other job, and deletes nothing."""
+    grid = write_grid(tmp_path, '[grid]\n"adhesion.u_mod" = [2.0, 6.0]\n',
+                      base=TINY_BASE.replace("run.steps = 40", "run.steps = 200\nrun.checkpoint_every = 100"))
+    out = tmp_path / "out"
+    assert cli(grid, "-o", out, "--jobs", "2").exit_code == 0
+    folder = out / load_sweep(grid).jobs[0].folder
+    summary = json.loads((folder / "summary.json").read_text())
+    summary.update(status="interrupted", steps=100)  # as a job stopped at its checkpoint leaves it
+    (folder / "summary.json").write_text(json.dumps(summary))
+    ckpt = folder / "checkpoint.h5"
+    data = ckpt.read_bytes()
+    ckpt.write_bytes(data[: len(data) // 2])
+
+    def files():  # run.log gets the attempt's lines; .run.lock is the run's lock file
+        skip = ("run.log", ".run.lock")
+        return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file() and p.name not in skip}
+
+    before = files()
+
+    res = cli(grid, "-o", out, "--jobs", "2")
+    assert res.exit_code == 1, res.output
+    assert "1 of 2 jobs did not complete (1 failed)" in res.output
+    line = next(x for x in res.output.splitlines() if folder.name in x and "failed" in x)
+    assert "checkpoint.h5" in line and "delete its folder" in line, line
+    assert [r["status"] for r in read_manifest(out)] == ["failed", "completed"]
+    after = files()
+    assert [k for k in before if after.get(k) != before[k]] == [] and set(after) == set(before)

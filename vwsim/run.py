@@ -32,7 +32,7 @@ import numpy as np
 
 from vwsim.cache import write_text_atomic
 from vwsim.config import Case, load_case
-from vwsim.errors import ConfigError, UnstableSimulationError
+from vwsim.errors import CheckpointError, ConfigError, UnstableSimulationError
 
 FOLD_LIMIT_DEG = 170.0
 """Largest dihedral angle a run accepts (max_dihedral_deg): beyond it a face lies nearly flat
@@ -238,7 +238,11 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
     segments: list[dict] = []  # the run segments before this one (from the checkpoint)
     segment = {"start": now()}
     if resume and ckpt_path.exists():
-        arrays, attrs = read_checkpoint(ckpt_path)
+        try:
+            arrays, attrs = read_checkpoint(ckpt_path)
+        except CheckpointError as exc:  # a copy cut short, a full disk: say how to go on, delete nothing
+            raise CheckpointError(f"{exc}; to start the run afresh use --overwrite (a sweep job: delete its "
+                                  "folder and run the sweep again)") from None
         segments = list((attrs.get("provenance") or {}).get("segments", []))
         sim = Simulation.from_checkpoint(case, arrays, attrs)
         log(f"resuming {outdir} from step {sim.step_count}")
