@@ -235,6 +235,19 @@ def test_physical_units(tmp_path):
     assert "t_chi50 [s]" in header and "E_bend [kBT]" in header
 
 
+def test_a_non_default_bending_modulus(tmp_path):
+    """vesicle.kappa_b = 0.02 (a 40 kBT membrane in the shared energy unit, docs/analyze.md):
+    E_bend_norm divides by the run's own 8 pi kappa_b, while the physical energy unit stays
+    20 kBT per 0.01 simulation units (KAPPA_B_REF), so E_bend [kBT] is 2000 E_bend [sim]."""
+    make_run(tmp_path / "stiff", chi_end=0.9, case={"vesicle.kappa_b": 0.02})
+    final = json.loads((tmp_path / "stiff" / "summary.json").read_text())["final"]
+    (sim,), (phys,) = summarize_runs([tmp_path / "stiff"]), summarize_runs([tmp_path / "stiff"], units="physical")
+    e = final["energy_bending"]
+    assert sim["E_bend_norm"] == pytest.approx(e / (8 * math.pi * 0.02))
+    assert sim["E_bend_norm"] == pytest.approx(0.5 * e / (8 * math.pi * 0.01))  # not the default's
+    assert phys["E_bend [kBT]"] == pytest.approx(e * 2000.0) and phys["E_bend_norm"] == sim["E_bend_norm"]
+
+
 def test_where_and_sort(grid):
     rows = summarize_runs([grid])
     assert {r["adhesion.u_mod"] for r in filter_rows(rows, ["adhesion.u_mod>=6"])} == {6.0, 10.0}
