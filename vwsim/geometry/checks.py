@@ -18,6 +18,7 @@ from scipy.sparse.csgraph import connected_components
 
 from vwsim._numba import jit
 from vwsim.errors import MeshError
+from vwsim.geometry.cell_grid import FaceGrid, cell_range
 
 # ---------------------------------------------------------------------------
 # reading files
@@ -197,65 +198,6 @@ def triangle_triangle_distance(t1, t2):
         for j in range(3):
             best = min(best, _segment_segment_distance(t1[i], t1[(i + 1) % 3], t2[j], t2[(j + 1) % 3]))
     return best
-
-
-# ---------------------------------------------------------------------------
-# uniform grid of triangle bounding boxes
-
-
-class FaceGrid:
-    """Uniform grid over the bounding boxes of a mesh's faces (CSR cell -> faces).
-
-    Each face is listed in every cell its bounding box overlaps, so a query box only has
-    to visit the cells it overlaps. The cell edge is about twice the mean edge length,
-    enlarged if needed to keep the number of cells near 4 x the number of faces.
-    """
-
-    def __init__(self, V: np.ndarray, F: np.ndarray):
-        tri = V[F]
-        self.lo = np.ascontiguousarray(tri.min(axis=1))
-        self.hi = np.ascontiguousarray(tri.max(axis=1))
-        mean_edge = float(np.linalg.norm(tri[:, 1] - tri[:, 0], axis=1).mean())
-        self.origin = self.lo.min(axis=0)
-        extent = np.maximum(self.hi.max(axis=0) - self.origin, 1e-300)
-        cell = max(2.0 * mean_edge, float(np.prod(extent) / (4 * len(F))) ** (1 / 3), 1e-300)
-        self.cell = cell
-        self.dims = np.floor(extent / cell).astype(np.int64) + 1
-        self.ptr, self.idx = _fill_grid(self.lo, self.hi, self.origin, self.cell, self.dims)
-
-
-@jit
-def cell_range(lo, hi, origin, cell, dims):
-    i0 = np.empty(3, np.int64)
-    i1 = np.empty(3, np.int64)
-    for k in range(3):
-        i0[k] = min(max(int(math.floor((lo[k] - origin[k]) / cell)), 0), dims[k] - 1)
-        i1[k] = min(max(int(math.floor((hi[k] - origin[k]) / cell)), 0), dims[k] - 1)
-    return i0, i1
-
-
-@jit
-def _fill_grid(lo, hi, origin, cell, dims):
-    ncell = dims[0] * dims[1] * dims[2]
-    count = np.zeros(ncell + 1, np.int64)
-    for f in range(lo.shape[0]):
-        i0, i1 = cell_range(lo[f], hi[f], origin, cell, dims)
-        for x in range(i0[0], i1[0] + 1):
-            for y in range(i0[1], i1[1] + 1):
-                for z in range(i0[2], i1[2] + 1):
-                    count[(x * dims[1] + y) * dims[2] + z + 1] += 1
-    ptr = np.cumsum(count)
-    fill = ptr[:-1].copy()
-    idx = np.empty(ptr[-1], np.int64)
-    for f in range(lo.shape[0]):
-        i0, i1 = cell_range(lo[f], hi[f], origin, cell, dims)
-        for x in range(i0[0], i1[0] + 1):
-            for y in range(i0[1], i1[1] + 1):
-                for z in range(i0[2], i1[2] + 1):
-                    c = (x * dims[1] + y) * dims[2] + z
-                    idx[fill[c]] = f
-                    fill[c] += 1
-    return ptr, idx
 
 
 @jit

@@ -43,149 +43,9 @@ import numpy as np
 
 from vwsim._numba import jit, jit_parallel, prange
 from vwsim.errors import MeshError
+from vwsim.geometry.cell_grid import CellGrid, bin_boxes, cell_index, count_box_cells, fill_box_cells, grid_geometry
+from vwsim.geometry.pseudonormals import face_normals_areas, feature_pseudonormals, vertex_pseudonormals  # noqa: F401
 from vwsim.geometry.topology import build_topology
-
-
-# --- pseudonormals (built once) -------------------------------------------------------------
-
-
-def _face_normals_areas(vertices, faces):
-    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-    n = np.cross(b - a, c - a)
-    twice_area = np.linalg.norm(n, axis=1)
-    return n, 0.5 * twice_area
-
-
-def _corner_angles(vertices, faces):
-    out = np.empty(faces.shape, dtype=np.float64)
-    for k in range(3):
-        p = vertices[faces[:, k]]
-        u = vertices[faces[:, (k + 1) % 3]] - p
-        v = vertices[faces[:, (k + 2) % 3]] - p
-        out[:, k] = np.arctan2(np.linalg.norm(np.cross(u, v), axis=1), np.einsum("ij,ij->i", u, v))
-    return out
-
-
-def _unit_rows(v, source, what):
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    if np.any(n <= 1e-300):
-        raise MeshError(source, f"a {what} pseudonormal vanishes (folded or degenerate mesh)")
-    return v / n
-
-
-def vertex_pseudonormals(vertices, faces, source="particle mesh"):
-    """Angle-weighted vertex pseudonormals n_v = sum_f theta_f n_f / |...| (unit, (N, 3))."""
-    n, _ = _face_normals_areas(vertices, faces)
-    n = _unit_rows(n, source, "face")
-    weighted = _corner_angles(vertices, faces)[:, :, None] * n[:, None, :]
-    acc = np.zeros((len(vertices), 3))
-    np.add.at(acc, faces.ravel(), weighted.reshape(-1, 3))
-    return _unit_rows(acc, source, "vertex")
-
-
-def feature_pseudonormals(vertices, faces, source="particle mesh"):
-    """(F, 7, 3) unit pseudonormals of each face's features, indexed by the feature codes.
-
-    Row 0 is the face normal, rows 1-3 the vertex pseudonormals of corners a, b, c, rows 4-6
-    the edge pseudonormals (n_f0 + n_f1) / |n_f0 + n_f1| of edges ab, bc, ca.
-    """
-    topo = build_topology(faces, len(vertices), source=source)
-    n, _ = _face_normals_areas(vertices, faces)
-    n = _unit_rows(n, source, "face")
-    edge_n = _unit_rows(n[topo.edge_faces[:, 0]] + n[topo.edge_faces[:, 1]], source, "edge")
-    vert_n = vertex_pseudonormals(vertices, faces, source)
-    out = np.empty((len(faces), 7, 3))
-    out[:, 0] = n
-    out[:, 1:4] = vert_n[faces]
-    # face_edges[f, k] is the edge opposite corner k: ab is opposite c (k = 2), bc opposite a, ca opposite b
-    out[:, 4] = edge_n[topo.face_edges[:, 2]]
-    out[:, 5] = edge_n[topo.face_edges[:, 0]]
-    out[:, 6] = edge_n[topo.face_edges[:, 1]]
-    return out
-
-
-# --- uniform cell grid -----------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class CellGrid:
-    """Cells of size ``cell_size`` from ``origin``, ``shape`` = (nx, ny, nz); cell (i, j, k) has
-    flat index (i ny + j) nz + k and lists ``items[start[cell]:start[cell + 1]]``."""
-
-    origin: np.ndarray
-    cell_size: float
-    shape: np.ndarray
-    start: np.ndarray
-    items: np.ndarray
-
-
-def grid_geometry(lo, hi, cell_size, max_cells=1 << 18):
-    """Origin, cell size and shape of a grid covering the box [lo, hi]; the cell size grows
-    beyond ``cell_size`` if more than ``max_cells`` cells would be needed."""
-    lo = np.asarray(lo, dtype=np.float64)
-    extent = np.maximum(np.asarray(hi, dtype=np.float64) - lo, 1e-12)
-    h = float(cell_size)
-    while True:
-        shape = np.maximum(np.ceil(extent / h).astype(np.int64), 1)
-        if np.prod(shape) <= max_cells:
-            return lo.copy(), h, shape
-        h *= 1.25
-
-
-@jit
-def _cell_index(x, origin, h, n):
-    """Index of the cell slab containing coordinate x, clamped to [0, n - 1]."""
-    i = int(math.floor((x - origin) / h)) if abs(x - origin) < 1e15 * h else (n if x > origin else -1)
-    return min(max(i, 0), n - 1)
-
-
-@jit
-def _box_cells(lo, hi, b, origin, h, shape):
-    """Index ranges (i0, i1, j0, j1, k0, k1), inclusive, of the cells box b overlaps."""
-    return (_cell_index(lo[b, 0], origin[0], h, shape[0]), _cell_index(hi[b, 0], origin[0], h, shape[0]),
-            _cell_index(lo[b, 1], origin[1], h, shape[1]), _cell_index(hi[b, 1], origin[1], h, shape[1]),
-            _cell_index(lo[b, 2], origin[2], h, shape[2]), _cell_index(hi[b, 2], origin[2], h, shape[2]))
-
-
-@jit
-def _count_box_cells(lo, hi, origin, h, shape, start):
-    """start[cell + 1] = number of boxes overlapping the cell; returns the total."""
-    ny, nz = shape[1], shape[2]
-    for b in range(lo.shape[0]):
-        i0, i1, j0, j1, k0, k1 = _box_cells(lo, hi, b, origin, h, shape)
-        for i in range(i0, i1 + 1):
-            for j in range(j0, j1 + 1):
-                for k in range(k0, k1 + 1):
-                    start[(i * ny + j) * nz + k + 1] += 1
-    for cell in range(len(start) - 1):
-        start[cell + 1] += start[cell]
-    return start[-1]
-
-
-@jit
-def _fill_box_cells(lo, hi, origin, h, shape, start, items):
-    """items[start[cell]:start[cell + 1]] = the boxes overlapping the cell, in box order."""
-    ny, nz = shape[1], shape[2]
-    fill = start[:-1].copy()
-    for b in range(lo.shape[0]):
-        i0, i1, j0, j1, k0, k1 = _box_cells(lo, hi, b, origin, h, shape)
-        for i in range(i0, i1 + 1):
-            for j in range(j0, j1 + 1):
-                for k in range(k0, k1 + 1):
-                    cell = (i * ny + j) * nz + k
-                    items[fill[cell]] = b
-                    fill[cell] += 1
-
-
-def bin_boxes(lo, hi, origin, h, shape) -> CellGrid:
-    """A :class:`CellGrid` listing, in each cell, the boxes [lo[b], hi[b]] (rows) overlapping it."""
-    lo = np.ascontiguousarray(lo, dtype=np.float64)
-    hi = np.ascontiguousarray(hi, dtype=np.float64)
-    shape = np.ascontiguousarray(shape, dtype=np.int64)
-    start = np.zeros(int(np.prod(shape)) + 1, dtype=np.int64)
-    items = np.empty(_count_box_cells(lo, hi, origin, h, shape, start), dtype=np.int64)
-    _fill_box_cells(lo, hi, origin, h, shape, start, items)
-    return CellGrid(origin, h, shape, start, items)
 
 
 @jit
@@ -289,9 +149,9 @@ def _closest_triangle(px, py, pz, tri, tri_centre, tri_radius, origin, h, shape,
     Returns (dist, qx, qy, qz, face, feature); face = -1 only for non-finite p.
     """
     nx, ny, nz = shape[0], shape[1], shape[2]
-    ix = _cell_index(px, origin[0], h, nx)
-    iy = _cell_index(py, origin[1], h, ny)
-    iz = _cell_index(pz, origin[2], h, nz)
+    ix = cell_index(px, origin[0], h, nx)
+    iy = cell_index(py, origin[1], h, ny)
+    iz = cell_index(pz, origin[2], h, nz)
     best, best2 = np.inf, np.inf
     face, feat = -1, -1
     qx, qy, qz = 0.0, 0.0, 0.0
@@ -342,7 +202,7 @@ def _near_cell(px, py, pz, ox, oy, oz, h, nx, ny, nz):
     """Index of p's cell in the grid (origin o, cell h, shape n), -1 outside its box."""
     if px < ox or py < oy or pz < oz or px > ox + nx * h or py > oy + ny * h or pz > oz + nz * h:
         return -1
-    return (_cell_index(px, ox, h, nx) * ny + _cell_index(py, oy, h, ny)) * nz + _cell_index(pz, oz, h, nz)
+    return (cell_index(px, ox, h, nx) * ny + cell_index(py, oy, h, ny)) * nz + cell_index(pz, oz, h, nz)
 
 
 @jit
@@ -438,12 +298,12 @@ def _triangles_within(px, py, pz, radius, tri, tri_centre, tri_radius, origin, h
     """Triangles closer than ``radius`` to p (each once: ``stamp`` marks those seen for
     ``stamp_id``); writes their indices and distances, returns how many."""
     n_found = 0
-    lo_i = _cell_index(px - radius, origin[0], h, shape[0])
-    hi_i = _cell_index(px + radius, origin[0], h, shape[0])
-    lo_j = _cell_index(py - radius, origin[1], h, shape[1])
-    hi_j = _cell_index(py + radius, origin[1], h, shape[1])
-    lo_k = _cell_index(pz - radius, origin[2], h, shape[2])
-    hi_k = _cell_index(pz + radius, origin[2], h, shape[2])
+    lo_i = cell_index(px - radius, origin[0], h, shape[0])
+    hi_i = cell_index(px + radius, origin[0], h, shape[0])
+    lo_j = cell_index(py - radius, origin[1], h, shape[1])
+    hi_j = cell_index(py + radius, origin[1], h, shape[1])
+    lo_k = cell_index(pz - radius, origin[2], h, shape[2])
+    hi_k = cell_index(pz + radius, origin[2], h, shape[2])
     for i in range(lo_i, hi_i + 1):
         for j in range(lo_j, hi_j + 1):
             for k in range(lo_k, hi_k + 1):
@@ -618,7 +478,7 @@ def closed_mesh_areas(vertices, faces, source="particle mesh"):
     """Face areas of a closed, manifold mesh with outward (CCW) faces; MeshError otherwise
     (also for a zero-area face)."""
     build_topology(faces, len(vertices), source=source)
-    n, areas = _face_normals_areas(vertices, faces)
+    n, areas = face_normals_areas(vertices, faces)
     if np.any(areas <= 1e-14 * max(float(areas.max()), 1e-300)):
         raise MeshError(source, "a face has zero area")
     if float(np.einsum("ij,ij->", vertices[faces[:, 0]], n)) <= 0.0:  # 6 x the enclosed volume
@@ -679,9 +539,9 @@ def nearest_point(px, py, pz, r_max, points, origin, h, shape, start, items):
     bound (s - 1) h only uses p's own position.
     """
     nx, ny, nz = shape[0], shape[1], shape[2]
-    ix = _cell_index(px, origin[0], h, nx)
-    iy = _cell_index(py, origin[1], h, ny)
-    iz = _cell_index(pz, origin[2], h, nz)
+    ix = cell_index(px, origin[0], h, nx)
+    iy = cell_index(py, origin[1], h, ny)
+    iz = cell_index(pz, origin[2], h, nz)
     best, best2, idx = r_max, r_max * r_max, -1
     for s in range(max(nx, max(ny, nz))):
         if (s - 1) * h > best:
@@ -701,3 +561,9 @@ def nearest_point(px, py, pz, r_max, points, origin, h, shape, start, items):
     if idx < 0:
         return np.inf, -1
     return best, idx
+
+
+# The old private names vwsim/physics/adhesion.py still imports (it is changing on another branch;
+# it takes the public names of vwsim.geometry.cell_grid when that lands).
+_count_box_cells = count_box_cells
+_fill_box_cells = fill_box_cells

@@ -4,11 +4,10 @@ Each quantity has a private numba kernel (``_name``) that takes only arrays and 
 writes into preallocated output arrays, and a public wrapper that checks shapes and dtypes,
 allocates the output when ``out`` is not given, and calls the kernel. Kernels never allocate.
 The wrappers of face- and edge-local quantities allocate nothing when given ``out``;
-``mean_curvature``, ``vertex_pseudonormals``, ``edge_pseudonormals`` and ``pseudonormals``
-also allocate their intermediates (face normals, mixed areas, weights), so a hot loop that
-owns those buffers chains the kernels instead: ``_face_areas_normals`` ->
-``_vertex_pseudonormals`` / ``_edge_pseudonormals``, and ``_mixed_vertex_areas`` +
-``_cotan_weights`` + ``_vertex_pseudonormals`` -> ``_mean_curvature``.
+``mean_curvature`` allocates its intermediates (mixed areas, weights, normals), so a hot
+loop that owns those buffers chains the kernels instead: ``_mixed_vertex_areas`` +
+``_cotan_weights`` + vertex pseudonormals -> ``_mean_curvature``. The pseudonormals are
+those of :mod:`vwsim.geometry.pseudonormals` (numpy, built once per mesh, not hot).
 
 Inputs
 ------
@@ -28,11 +27,13 @@ vertex normal, so H = +1/R on a sphere of radius R and H < 0 where the surface i
 (a dimple pushed in from outside). Reversing every face flips V and H, not K.
 Angles are in radians.
 
-Degenerate (zero-area) faces get a zero normal and contribute nothing to pseudonormals.
+Degenerate (zero-area) faces get a zero unit normal in ``face_areas_normals``; the
+pseudonormals raise MeshError for them.
 """
 import numpy as np
 
 from vwsim._numba import jit
+from vwsim.geometry import pseudonormals as pn
 from vwsim.geometry.topology import Topology
 
 # ---------------------------------------------------------------------------------------
@@ -169,34 +170,6 @@ def _cotan_weights(vertices, edges, edge_opposite, out):
             o = edge_opposite[e, s]
             total += _cot(_diff(vertices, i, o), _diff(vertices, j, o))
         out[e] = 0.5 * total
-
-
-@jit
-def _vertex_pseudonormals(vertices, faces, face_normals, out):
-    out[:, :] = 0.0
-    for f in range(faces.shape[0]):
-        for k in range(3):
-            u, v = _corner_vectors(vertices, faces, f, k)
-            theta = _angle(u, v)
-            p = faces[f, k]
-            for d in range(3):
-                out[p, d] += theta * face_normals[f, d]
-    for i in range(out.shape[0]):
-        inv = 1.0 / np.sqrt(out[i, 0] ** 2 + out[i, 1] ** 2 + out[i, 2] ** 2)
-        for d in range(3):
-            out[i, d] *= inv
-
-
-@jit
-def _edge_pseudonormals(face_normals, edge_faces, out):
-    for e in range(edge_faces.shape[0]):
-        f0, f1 = edge_faces[e, 0], edge_faces[e, 1]
-        s = (face_normals[f0, 0] + face_normals[f1, 0],
-             face_normals[f0, 1] + face_normals[f1, 1],
-             face_normals[f0, 2] + face_normals[f1, 2])
-        inv = 1.0 / _norm(s)
-        for d in range(3):
-            out[e, d] = s[d] * inv
 
 
 @jit
@@ -412,11 +385,7 @@ def mean_curvature(vertices: np.ndarray, topology: Topology, out_k: np.ndarray |
     _mixed_vertex_areas(vertices, faces, areas)
     weights = np.empty(topology.n_edges)
     _cotan_weights(vertices, topology.edges, topology.edge_opposite, weights)
-    face_areas = np.empty(topology.n_faces)
-    face_normals = np.empty((topology.n_faces, 3))
-    _face_areas_normals(vertices, faces, face_areas, face_normals)
-    normals = np.empty((n, 3))
-    _vertex_pseudonormals(vertices, faces, face_normals, normals)
+    normals = pn.vertex_pseudonormals(vertices, faces, "mesh")
     _mean_curvature(vertices, topology.edges, weights, areas, normals, out_k, out_h)
     return out_k, out_h
 
@@ -426,14 +395,12 @@ def vertex_pseudonormals(vertices: np.ndarray, faces: np.ndarray, out: np.ndarra
 
     n_i = m_i / |m_i|, m_i = sum_{f incident to i} theta_{f,i} n_f, with theta_{f,i} the
     corner angle of f at i and n_f the unit face normal. Also the vertex normal used to sign H.
+    Computed by :func:`vwsim.geometry.pseudonormals.vertex_pseudonormals`.
     """
     n = _check_vertices(vertices)
-    nf = _check_indices("faces", faces, 3, n)
+    _check_indices("faces", faces, 3, n)
     out = _output(out, (n, 3))
-    face_areas = np.empty(nf)
-    face_normals = np.empty((nf, 3))
-    _face_areas_normals(vertices, faces, face_areas, face_normals)
-    _vertex_pseudonormals(vertices, faces, face_normals, out)
+    out[...] = pn.vertex_pseudonormals(vertices, faces, "mesh")
     return out
 
 
@@ -441,15 +408,13 @@ def edge_pseudonormals(vertices: np.ndarray, topology: Topology, out: np.ndarray
     """Edge pseudonormals n_e = (n_f0 + n_f1) / |n_f0 + n_f1|, shape (E, 3).
 
     f0, f1 = ``topology.edge_faces[e]``; equal to the angle-weighted pseudonormal (each face
-    sees the edge under the angle pi).
+    sees the edge under the angle pi). Computed by :mod:`vwsim.geometry.pseudonormals`.
     """
     n = _check_vertices(vertices)
     _check_topology(topology, n)
     out = _output(out, (topology.n_edges, 3))
-    face_areas = np.empty(topology.n_faces)
-    face_normals = np.empty((topology.n_faces, 3))
-    _face_areas_normals(vertices, topology.faces, face_areas, face_normals)
-    _edge_pseudonormals(face_normals, topology.edge_faces, out)
+    out[...] = pn.edge_pseudonormals(pn.face_pseudonormals(vertices, topology.faces, "mesh"), topology.edge_faces,
+                                     "mesh")
     return out
 
 
@@ -457,19 +422,15 @@ def pseudonormals(vertices: np.ndarray, topology: Topology) -> tuple[np.ndarray,
     """All angle-weighted pseudonormals of a closed mesh: (vertex (N, 3), edge (E, 3), face (F, 3)).
 
     Those of :func:`vertex_pseudonormals`, :func:`edge_pseudonormals` and the unit face
-    normals, computed from one pass over the face normals. For a point P with closest point C
-    on the mesh, sign(n . (P - C)) with n the pseudonormal of the feature (vertex, edge or
-    face) holding C is > 0 outside and < 0 inside.
+    normals (:mod:`vwsim.geometry.pseudonormals`). For a point P with closest point C on the
+    mesh, sign(n . (P - C)) with n the pseudonormal of the feature (vertex, edge or face)
+    holding C is > 0 outside and < 0 inside.
     """
     n = _check_vertices(vertices)
     _check_topology(topology, n)
-    face_areas = np.empty(topology.n_faces)
-    face_normals = np.empty((topology.n_faces, 3))
-    _face_areas_normals(vertices, topology.faces, face_areas, face_normals)
-    vertex_normals = np.empty((n, 3))
-    _vertex_pseudonormals(vertices, topology.faces, face_normals, vertex_normals)
-    edge_normals = np.empty((topology.n_edges, 3))
-    _edge_pseudonormals(face_normals, topology.edge_faces, edge_normals)
+    face_normals = pn.face_pseudonormals(vertices, topology.faces, "mesh")
+    vertex_normals = pn.vertex_pseudonormals(vertices, topology.faces, "mesh")
+    edge_normals = pn.edge_pseudonormals(face_normals, topology.edge_faces, "mesh")
     return vertex_normals, edge_normals, face_normals
 
 

@@ -32,7 +32,8 @@ import numpy as np
 
 from vwsim._numba import jit
 from vwsim.config import SHAPE_ORIENTATIONS, orientation_names  # noqa: F401 (re-exported)
-from vwsim.geometry.checks import FaceGrid, cell_range, triangle_triangle_distance, volume_centroid
+from vwsim.geometry.cell_grid import FaceGrid, cell_range
+from vwsim.geometry.checks import triangle_triangle_distance, volume_centroid
 from vwsim.geometry.rotation import quat_from_matrix as quaternion_from_matrix
 from vwsim.geometry.rotation import quat_to_matrix
 

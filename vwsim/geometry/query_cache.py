@@ -19,7 +19,8 @@ def cached_mesh_query(vertices: np.ndarray, faces: np.ndarray, cutoff: float, ce
     per particle mesh and cutoff. The key is the mesh's exact bytes, the cutoff, the cell
     size, the format and the vwsim version.
     """
-    from vwsim.geometry.closest_point import CellGrid, TriangleMeshQuery, build_mesh_query
+    from vwsim.geometry.cell_grid import CellGrid
+    from vwsim.geometry.closest_point import TriangleMeshQuery, build_mesh_query
 
     V = np.ascontiguousarray(vertices, dtype=np.float64)
     F = np.ascontiguousarray(faces, dtype=np.int64)
