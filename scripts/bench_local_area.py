@@ -10,8 +10,8 @@ The reference is a verbatim copy of the previous kernels (below, ``ref_*``, comp
 with cache=False), so the comparison does not depend on the module under test. On jittered
 icospheres (trimesh icosphere, vertices moved by a normal jitter of 0.1 mean edge lengths,
 seeded; reference areas 4 pi / N) it checks, for both vertex areas, energy and forces of
-``_local_area_energy_forces``, the vertex areas of ``_vertex_areas``, the forces of
-``_add_weighted_area_forces`` (random weights) against the reference: |dE| / |E| and
+``_local_area_energy_forces``, the vertex areas of ``vertex_area_kernel``, the forces of
+``add_weighted_area_forces`` (random weights) against the reference: |dE| / |E| and
 max_i |dF_i| / max_i |F_i| (|.| the Euclidean norm of a vertex's force) must be below 1e-13.
 It exits with status 1 if any is not. For information (not checked against that tolerance:
 it is a different formula, summed in two chunks) it also prints the local-area term of the
@@ -37,9 +37,9 @@ import numpy as np
 import trimesh
 
 from vwsim.geometry.topology import build_topology
-from vwsim.physics.local_area import (_add_weighted_area_forces, _local_area_energy_forces, _vertex_areas,
+from vwsim.physics.local_area import (add_weighted_area_forces, _local_area_energy_forces, vertex_area_kernel,
                                       uniform_reference_areas)
-from vwsim.physics.membrane_kernel import _run_membrane_kernel
+from vwsim.physics.membrane_kernel import run_membrane_kernel
 
 TOLERANCE = 1e-13
 SUBDIVISIONS = {642: 3, 2562: 4, 10242: 5, 40962: 6}
@@ -207,16 +207,16 @@ def exactness(n_vertices):
         a0, fr0 = np.empty(nv), np.empty((nf, 7))
         a1, fr1 = np.empty(nv), np.empty((nf, 7))
         ref_vertex_areas(x, f, voronoi, a0, fr0)
-        _vertex_areas(x, f, voronoi, a1, fr1)
-        rows.append(("_vertex_areas (max_i dA_i / A_i)", mode, float(np.max(np.abs(a1 - a0) / a0)), float("nan")))
+        vertex_area_kernel(x, f, voronoi, a1, fr1)
+        rows.append(("vertex_area_kernel (max_i dA_i / A_i)", mode, float(np.max(np.abs(a1 - a0) / a0)), float("nan")))
         g0, g1 = np.zeros_like(x), np.zeros_like(x)
         ref_add_weighted_area_forces(x, f, fr0, weights, voronoi, g0)
-        _add_weighted_area_forces(x, f, fr1, weights, voronoi, g1)
-        rows.append(("_add_weighted_area_forces (random weights)", mode, float("nan"), force_rel(g1, g0)))
+        add_weighted_area_forces(x, f, fr1, weights, voronoi, g1)
+        rows.append(("add_weighted_area_forces (random weights)", mode, float("nan"), force_rel(g1, g0)))
     # for information: the fused membrane kernel's local-area term (the one the run uses)
     f0 = np.zeros_like(x)
     e0 = ref_local_area_energy_forces(x, f, 50.0, ref, True, f0)
-    energies, f1 = _run_membrane_kernel(x, topo, np.zeros_like(x), k_loc=50.0, reference_areas=ref)
+    energies, f1 = run_membrane_kernel(x, topo, np.zeros_like(x), k_loc=50.0, reference_areas=ref)
     fused = (abs(float(energies[5]) - e0) / abs(e0), force_rel(f1, f0))
     if n_vertices == 2562:
         # zero-area faces (two vertices made to coincide): the previous kernels skip them,
@@ -266,7 +266,7 @@ def timing(n_vertices, blocks):
     ref = uniform_reference_areas(4.0 * np.pi, nv)
     forces = np.zeros_like(x)
     areas, frames = np.empty(nv), np.empty((nf, 7))
-    _vertex_areas(x, f, True, areas, frames)
+    vertex_area_kernel(x, f, True, areas, frames)
     old_areas, old_frames = np.empty(nv), np.empty((nf, 7))
     ref_vertex_areas(x, f, True, old_areas, old_frames)
     weights = 2.0 * 50.0 * (areas - ref) / ref
@@ -274,10 +274,10 @@ def timing(n_vertices, blocks):
         "before: local area (previous kernel)": lambda: ref_local_area_energy_forces(x, f, 50.0, ref, True, forces),
         "after: _local_area_energy_forces": lambda: _local_area_energy_forces(x, f, 50.0, ref, True, forces),
         "before: vertex-area pass": lambda: ref_vertex_areas(x, f, True, old_areas, old_frames),
-        "after: vertex-area pass (_vertex_areas)": lambda: _vertex_areas(x, f, True, areas, frames),
+        "after: vertex-area pass (vertex_area_kernel)": lambda: vertex_area_kernel(x, f, True, areas, frames),
         "before: force pass": lambda: ref_add_weighted_area_forces(x, f, old_frames, weights, True, forces),
-        "after: force pass (_add_weighted_area_forces)":
-            lambda: _add_weighted_area_forces(x, f, frames, weights, True, forces),
+        "after: force pass (add_weighted_area_forces)":
+            lambda: add_weighted_area_forces(x, f, frames, weights, True, forces),
     }
     repeats = max(5, int(round(60 * 10242 / nv)))
     return time_items(items, blocks, repeats, timer_overhead()), repeats

@@ -5,7 +5,7 @@ Usage:
     .venv/bin/python scripts/bench_membrane.py
     .venv/bin/python scripts/bench_membrane.py --threads 1     # one thread count only
 
-Calls ``vwsim.physics.membrane_kernel._membrane_kernel`` as the run loop does
+Calls ``vwsim.physics.membrane_kernel.membrane_kernel`` as the run loop does
 (``MembraneModel.add_forces``: preallocated scratch, forces added into a preallocated array)
 on 10,242- and 40,962-vertex icospheres with slightly jittered vertices, renumbered for locality
 as every run's vesicle is (vwsim.geometry.ordering.locality_order), for bending alone
@@ -27,7 +27,7 @@ import trimesh
 
 from vwsim.geometry.ordering import locality_order
 from vwsim.geometry.topology import build_topology
-from vwsim.physics.membrane_kernel import MembraneScratch, _membrane_kernel
+from vwsim.physics.membrane_kernel import MembraneScratch, membrane_kernel
 
 
 def block_medians_ms(fn, blocks, repeats):
@@ -59,7 +59,7 @@ def bench(subdivisions, blocks, repeats, thread_counts, as_built=False):
 
     def run(kappa_a, kappa_v, k_loc, k_tether):
         forces[:] = 0.0
-        return _membrane_kernel(x, topo.faces, topo.edges, topo.edge_faces, topo.face_edges,
+        return membrane_kernel(x, topo.faces, topo.edges, topo.edge_faces, topo.face_edges,
                                 0.01, 0.3, kappa_a, area_t, kappa_v, volume_t, k_loc, reference_areas,
                                 k_tether, 0.8 * h, 1.2 * h, False, forces, *scratch)
 

@@ -25,7 +25,7 @@ import numba
 from vwsim.geometry.ordering import locality_order
 from vwsim.geometry.topology import build_topology
 from vwsim.geometry.vesicle import icosphere
-from vwsim.physics.membrane_kernel import MembraneScratch, _membrane_kernel
+from vwsim.physics.membrane_kernel import MembraneScratch, membrane_kernel
 
 
 def main():
@@ -45,7 +45,7 @@ def main():
     edge = float(np.linalg.norm(x[topo.edges[:, 0]] - x[topo.edges[:, 1]], axis=1).mean())
 
     def call():
-        _membrane_kernel(x, topo.faces, topo.edges, topo.edge_faces, topo.face_edges, 0.01, 0.0, 1.0, 4 * np.pi,
+        membrane_kernel(x, topo.faces, topo.edges, topo.edge_faces, topo.face_edges, 0.01, 0.0, 1.0, 4 * np.pi,
                          2.0, 4.0, 50.0, ref, 50.0, 0.6 * edge, 1.4 * edge, False, forces, *scratch)
 
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.busy else None

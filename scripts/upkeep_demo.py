@@ -43,8 +43,8 @@ from vwsim._numba import jit
 from vwsim.geometry.flips import flip_topology
 from vwsim.geometry.quality import mesh_quality
 from vwsim.geometry.topology import build_topology
-from vwsim.physics.local_area import (DEFAULT_K_LOC, _add_weighted_area_forces,
-                                      _local_area_energy_forces, _vertex_areas,
+from vwsim.physics.local_area import (DEFAULT_K_LOC, add_weighted_area_forces,
+                                      _local_area_energy_forces, vertex_area_kernel,
                                       uniform_reference_areas, vertex_areas)
 from vwsim.physics.tethers import DEFAULT_K_TETHER, _tether_energy_forces, tether_bounds
 
@@ -141,8 +141,8 @@ def run(load, flips, regularise, area, reference, steps, subdivisions, shear_rat
         if load == "shear":
             _shear_forces(x, shear_rate, f)
         else:
-            _vertex_areas(x, topo.faces, patch_voronoi, scratch_areas, scratch_frames)
-            _add_weighted_area_forces(x, topo.faces, scratch_frames, patch_load, patch_voronoi, f)
+            vertex_area_kernel(x, topo.faces, patch_voronoi, scratch_areas, scratch_frames)
+            add_weighted_area_forces(x, topo.faces, scratch_frames, patch_load, patch_voronoi, f)
         if regularise:
             _local_area_energy_forces(x, topo.faces, DEFAULT_K_LOC, ref, voronoi, f)
             _tether_energy_forces(x, topo.edges, DEFAULT_K_TETHER, l_min, l_max, f)

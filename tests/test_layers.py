@@ -1,7 +1,7 @@
 """The layer order of DESIGN.md, checked: a module never imports a higher layer.
 
 Lowest first: errors, _numba -> config, cache, io, resources -> geometry -> physics ->
-dynamics -> assemble (a case's meshes) -> run -> sweep -> analysis -> cli. io knows arrays
+dynamics -> assemble (a case's meshes) -> run -> sweep -> analysis, validation -> cli. io knows arrays
 and files, never physics. Every import counts, also those inside functions.
 """
 import ast
@@ -14,7 +14,7 @@ LAYERS = {
     "__init__": 0, "errors": 0, "_numba": 0,
     "config": 1, "cache": 1, "io": 1, "resources": 1, "provenance": 1, "reference": 1,
     "geometry": 2, "physics": 3, "dynamics": 4, "assemble": 5,
-    "run": 6, "sweep": 7, "analysis": 8, "cli": 9, "__main__": 9,
+    "run": 6, "sweep": 7, "analysis": 8, "validation": 8, "cli": 9, "__main__": 9,
 }
 
 
@@ -56,3 +56,77 @@ def test_the_check_sees_an_upward_import(tmp_path):
     f = tmp_path / "m.py"
     f.write_text("def f():\n    from vwsim.dynamics.simulation import Simulation\n")
     assert [m for _, m in imports(f)] == ["vwsim.dynamics.simulation"] and layer("vwsim.dynamics.x") == 4
+
+
+# --- private names stay in their own file ----------------------------------------------------
+
+# Imports of another module's underscore names that wait on files changing on other branches
+# (physics/adhesion.py's split, dynamics/mc_flips.py): the defining modules keep the old names
+# as aliases of the public ones until those files take the public names. Shrink, never grow.
+PENDING_PRIVATE = {
+    ("dynamics/mc_flips.py", "vwsim.geometry.flips", "_canonical_topology"),
+    ("dynamics/mc_flips.py", "vwsim.geometry.flips", "_corner"),
+    ("dynamics/mc_flips.py", "vwsim.geometry.flips", "_flip_edge_arrays"),
+    ("dynamics/mc_flips.py", "vwsim.geometry.flips", "_joined"),
+    ("dynamics/mc_flips.py", "vwsim.geometry.flips", "_normal"),
+    ("dynamics/mc_flips.py", "vwsim.physics.adhesion", "_morse"),
+    ("dynamics/mc_flips.py", "vwsim.physics.adhesion", "_switch"),
+    ("dynamics/mc_flips.py", "vwsim.physics.bending", "_atan2"),
+    ("physics/adhesion.py", "vwsim.geometry.closest_point", "_count_box_cells"),
+    ("physics/adhesion.py", "vwsim.geometry.closest_point", "_fill_box_cells"),
+    ("physics/adhesion.py", "vwsim.geometry.closest_point", "_tri_test"),
+    ("physics/adhesion.py", "vwsim.physics.local_area", "_add_weighted_area_forces"),
+    ("physics/adhesion.py", "vwsim.physics.local_area", "_vertex_areas"),
+    ("dynamics/simulation.py", "vwsim.physics.adhesion", "_NO_CSR"),
+}
+
+
+def private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
+def private_uses(path: Path):
+    """(line, module, name) for each underscore name taken from another vwsim module: imported
+    by name (``from vwsim.x import _y``) or read off an imported module (``vwsim.x._y``, ``m._y``
+    after ``from vwsim import x as m`` or ``import vwsim.x as m``)."""
+    tree = ast.parse(path.read_text())
+    modules = {}  # local name -> the vwsim module it is bound to
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 and layer(node.module) is not None:
+            for alias in node.names:
+                if private(alias.name):
+                    yield node.lineno, node.module, alias.name
+                else:
+                    modules[alias.asname or alias.name] = f"{node.module}.{alias.name}"
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.asname and layer(alias.name) is not None:
+                    modules[alias.asname] = alias.name
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and private(node.attr):
+            target = ast.unparse(node.value)
+            module = modules.get(target, target if target.startswith("vwsim.") else None)
+            if module is not None:
+                yield node.lineno, module, node.attr
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_no_module_uses_another_modules_private_names(path):
+    me = str(path.relative_to(PACKAGE))
+    bad = [f"line {line}: {module}.{name}" for line, module, name in private_uses(path)
+           if (me, module, name) not in PENDING_PRIVATE]
+    assert not bad, (f"vwsim/{me} uses private names of other modules (make them public there, without "
+                     "the underscore): " + "; ".join(bad))
+
+
+def test_pending_private_imports_are_still_there():
+    """Each pending entry still exists (a stale one is deleted, so the list only shrinks)."""
+    found = {(str(p.relative_to(PACKAGE)), m, n) for p in MODULES for _, m, n in private_uses(p)}
+    assert not PENDING_PRIVATE - found, f"no longer imported, delete from PENDING_PRIVATE: {PENDING_PRIVATE - found}"
+
+
+def test_the_check_sees_a_private_import(tmp_path):
+    f = tmp_path / "m.py"
+    f.write_text("from vwsim.physics.area import _x\nimport vwsim.geometry.flips as fl\n\n\ndef f():\n"
+                 "    return fl._y, vwsim.physics.bending._z\n")
+    assert sorted(n for _, _, n in private_uses(f)) == ["_x", "_y", "_z"]

@@ -18,9 +18,9 @@ from scipy.integrate import quad
 from vwsim.errors import MeshError
 from vwsim.geometry.topology import build_topology
 from vwsim.physics.area import area_energy_forces
-from vwsim.physics.bending import HALF_ANGLE_T_MAX, _atan2, _atan_small, bending_energy_forces
+from vwsim.physics.bending import HALF_ANGLE_T_MAX, atan2_fast, atan_small, bending_energy_forces
 from vwsim.physics.local_area import local_area_energy_forces
-from vwsim.physics.membrane_kernel import MembraneScratch, _membrane_kernel
+from vwsim.physics.membrane_kernel import MembraneScratch, membrane_kernel
 from vwsim.physics.tethers import tether_energy_forces
 from vwsim.physics.volume import target_volume, volume_energy_forces
 
@@ -218,7 +218,7 @@ def run_loop_call(x, topo, kappa_b, H0, kappa_a, area_t, kappa_v, volume_t, forc
     """The fused kernel exactly as the run loop calls it; returns (total, energies, scratch)."""
     s = MembraneScratch.for_topology(topo)
     ref = np.ones(len(x)) if ref is None else ref
-    total = _membrane_kernel(x, topo.faces, topo.edges, topo.edge_faces, topo.face_edges,
+    total = membrane_kernel(x, topo.faces, topo.edges, topo.edge_faces, topo.face_edges,
                              kappa_b, H0, kappa_a, area_t, kappa_v, volume_t, k_loc, ref, k_tether, l_min, l_max,
                              False, forces, *s.arrays())
     return total, s.energies.copy(), s
@@ -432,10 +432,10 @@ def test_atan2_matches_libm():
     ys = np.concatenate([rng.normal(size=20000), 1e-3 * rng.normal(size=20000)])
     xs = np.concatenate([rng.normal(size=20000), np.abs(rng.normal(size=20000))])
     for y, x in zip(ys, xs):
-        assert _atan2(y, x) == pytest.approx(math.atan2(y, x), rel=3e-16, abs=1e-300)
+        assert atan2_fast(y, x) == pytest.approx(math.atan2(y, x), rel=3e-16, abs=1e-300)
     for y, x in [(0.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 0.0), (-1.0, 0.0), (1.0, 1.0),
                  (-1.0, -1.0), (2.0, -1e-9), (1e-300, 1.0), (0.66, 1.0), (0.6600001, 1.0)]:
-        assert _atan2(y, x) == pytest.approx(math.atan2(y, x), rel=3e-16, abs=1e-300)
+        assert atan2_fast(y, x) == pytest.approx(math.atan2(y, x), rel=3e-16, abs=1e-300)
 
 
 def test_atan_small_matches_long_double_arctan():
@@ -444,7 +444,7 @@ def test_atan_small_matches_long_double_arctan():
                          HALF_ANGLE_T_MAX * rng.uniform(-1, 1, 20000), 1e-3 * rng.normal(size=2000),
                          [0.0, 1e-300, -1e-300, 1e-8]])
     reference = np.arctan(ts.astype(np.longdouble))
-    ours = np.array([_atan_small(t) for t in ts], dtype=np.longdouble)
+    ours = np.array([atan_small(t) for t in ts], dtype=np.longdouble)
     scale = np.maximum(np.abs(reference), np.longdouble(1e-300))
     # a double result rounds to half an ulp (1.1e-16); the polynomial adds at most 1.1e-16
     assert float(np.max(np.abs(ours - reference) / scale)) < 2.5e-16

@@ -6,7 +6,7 @@ import trimesh
 from vwsim.geometry.flips import delaunay_cot_sums, flip_edges, flip_topology
 from vwsim.geometry.quality import mesh_quality
 from vwsim.geometry.topology import build_topology
-from vwsim.physics.local_area import (_add_weighted_area_forces, _vertex_areas,
+from vwsim.physics.local_area import (add_weighted_area_forces, vertex_area_kernel,
                                       local_area_energy_forces, uniform_reference_areas,
                                       vertex_areas)
 from vwsim.physics.tethers import tether_bounds, tether_energy_forces
@@ -139,9 +139,9 @@ def test_weighted_area_forces_match_finite_differences(area):
     def ef(x):
         areas = np.empty(len(x))
         frames = np.empty((len(topo.faces), 7))
-        _vertex_areas(x, topo.faces, voronoi, areas, frames)
+        vertex_area_kernel(x, topo.faces, voronoi, areas, frames)
         force = np.zeros_like(x)
-        _add_weighted_area_forces(x, topo.faces, frames, weights, voronoi, force)
+        add_weighted_area_forces(x, topo.faces, frames, weights, voronoi, force)
         return float(weights @ areas), force
 
     assert fd_check(ef, v) < 1e-6

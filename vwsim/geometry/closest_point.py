@@ -112,7 +112,7 @@ def closest_point_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
 
 
 @jit
-def _tri_test(px, py, pz, tri, t):
+def triangle_test(px, py, pz, tri, t):
     """closest_point_on_triangle for triangle t of the (F, 3, 3) corner array, plus |p - q|^2."""
     qx, qy, qz, feat = closest_point_on_triangle(px, py, pz, tri[t, 0, 0], tri[t, 0, 1], tri[t, 0, 2],
                                                  tri[t, 1, 0], tri[t, 1, 1], tri[t, 1, 2],
@@ -172,7 +172,7 @@ def _closest_triangle(px, py, pz, tri, tri_centre, tri_radius, origin, h, shape,
                         if ((px - tri_centre[t, 0]) ** 2 + (py - tri_centre[t, 1]) ** 2
                                 + (pz - tri_centre[t, 2]) ** 2) > reach * reach:
                             continue
-                        sx, sy, sz, sf, d2 = _tri_test(px, py, pz, tri, t)
+                        sx, sy, sz, sf, d2 = triangle_test(px, py, pz, tri, t)
                         if d2 < best2:
                             best2, best = d2, math.sqrt(d2)
                             face, feat, qx, qy, qz = t, sf, sx, sy, sz
@@ -276,7 +276,7 @@ def _cutoff_range(points, lo, hi, tri, tri_centre, tri_radius, normals, planes, 
                         best2, face, feat = hh * hh, t, 0
                         qx, qy, qz = px - hh * planes[t, 0, 0], py - hh * planes[t, 0, 1], pz - hh * planes[t, 0, 2]
                     else:
-                        sx, sy, sz, sf, d2 = _tri_test(px, py, pz, tri, t)
+                        sx, sy, sz, sf, d2 = triangle_test(px, py, pz, tri, t)
                         if d2 < best2:
                             best2, face, feat, qx, qy, qz = d2, t, sf, sx, sy, sz
         if best2 < cut2:
@@ -319,7 +319,7 @@ def _triangles_within(px, py, pz, radius, tri, tri_centre, tri_radius, origin, h
                     if ((px - tri_centre[t, 0]) ** 2 + (py - tri_centre[t, 1]) ** 2
                             + (pz - tri_centre[t, 2]) ** 2) > reach * reach:
                         continue
-                    d2 = _tri_test(px, py, pz, tri, t)[4]
+                    d2 = triangle_test(px, py, pz, tri, t)[4]
                     if d2 <= radius * radius:
                         out_t[n_found] = t
                         out_d[n_found] = math.sqrt(d2)
@@ -396,7 +396,7 @@ def _near_lists(tri, tri_centre, tri_radius, normals, planes, origin, h, shape, 
                     sz = mz + ((s // (SPLIT * SPLIT)) + 0.5) * sub_h - 0.5 * near_h
                     best_sub[s] = np.inf
                     for n in range(n_keep):
-                        dist_sub[s, n] = math.sqrt(_tri_test(sx, sy, sz, tri, keep[n])[4])
+                        dist_sub[s, n] = math.sqrt(triangle_test(sx, sy, sz, tri, keep[n])[4])
                         best_sub[s] = min(best_sub[s], dist_sub[s, n])
                 for n in range(n_keep):  # keep is sorted by distance from m: the query meets close ones first
                     for s in range(SPLIT ** 3):
@@ -564,6 +564,7 @@ def nearest_point(px, py, pz, r_max, points, origin, h, shape, start, items):
 
 
 # The old private names vwsim/physics/adhesion.py still imports (it is changing on another branch;
-# it takes the public names of vwsim.geometry.cell_grid when that lands).
+# it takes the public names when that lands).
 _count_box_cells = count_box_cells
 _fill_box_cells = fill_box_cells
+_tri_test = triangle_test

@@ -113,7 +113,7 @@ def _cot_at(vertices, o, p, q):
 
 
 @jit
-def _normal(vertices, a, b, c):
+def triangle_normal(vertices, a, b, c):
     """(b - a) x (c - a): twice the area times the unit normal, as a tuple."""
     ux = vertices[b, 0] - vertices[a, 0]
     uy = vertices[b, 1] - vertices[a, 1]
@@ -137,7 +137,7 @@ def _cos_between(n, m):
 
 
 @jit
-def _corner(faces, f, v):
+def corner_of(faces, f, v):
     """Index k in 0..2 with faces[f, k] == v."""
     if faces[f, 0] == v:
         return 0
@@ -147,7 +147,7 @@ def _corner(faces, f, v):
 
 
 @jit
-def _joined(faces, face_edges, edge_faces, o, start_face, target):
+def are_joined(faces, face_edges, edge_faces, o, start_face, target):
     """True if vertex ``o`` already has ``target`` as a neighbour.
 
     Walks the faces around ``o`` from ``start_face``: each neighbour is the successor of o
@@ -155,7 +155,7 @@ def _joined(faces, face_edges, edge_faces, o, start_face, target):
     """
     f = start_face
     for _ in range(faces.shape[0]):
-        k = _corner(faces, f, o)
+        k = corner_of(faces, f, o)
         if faces[f, (k + 1) % 3] == target:
             return True
         e = face_edges[f, (k + 2) % 3]
@@ -174,7 +174,7 @@ def _replace_face(edge_faces, edge_opposite, e, old_face, new_face, new_opposite
 
 
 @jit
-def _flip_edge_arrays(faces, edges, edge_faces, edge_opposite, face_edges, degree, e):
+def flip_edge_arrays(faces, edges, edge_faces, edge_opposite, face_edges, degree, e):
     """Flip edge slot e = (i, j), faces f0 = (i, j, o0), f1 = (j, i, o1), into (o0, o1) with
     faces (o0, i, o1), (o1, j, o0), updating every topology array in place (the flip's
     validity is the caller's). Returns the quad's rim edges (j-o0, o0-i, i-o1, o1-j)."""
@@ -182,10 +182,10 @@ def _flip_edge_arrays(faces, edges, edge_faces, edge_opposite, face_edges, degre
     o0, o1 = edge_opposite[e, 0], edge_opposite[e, 1]
     f0, f1 = edge_faces[e, 0], edge_faces[e, 1]
     # f0 = (i, j, o0) and f1 = (j, i, o1) up to rotation; name their outer edges
-    ki = _corner(faces, f0, i)
+    ki = corner_of(faces, f0, i)
     e_j_o0 = face_edges[f0, ki]
     e_o0_i = face_edges[f0, (ki + 1) % 3]
-    kj = _corner(faces, f1, j)
+    kj = corner_of(faces, f1, j)
     e_i_o1 = face_edges[f1, kj]
     e_o1_j = face_edges[f1, (kj + 1) % 3]
     faces[f0, 0], faces[f0, 1], faces[f0, 2] = o0, i, o1
@@ -244,14 +244,14 @@ def _flip_sweeps(vertices, faces, edges, edge_faces, edge_opposite, face_edges, 
             if _cot_at(vertices, o0, i, j) + _cot_at(vertices, o1, j, i) >= -tol:
                 continue
             f0 = edge_faces[e, 0]
-            if o0 == o1 or _joined(faces, face_edges, edge_faces, o0, f0, o1):
+            if o0 == o1 or are_joined(faces, face_edges, edge_faces, o0, f0, o1):
                 duplicate += 1
                 continue
             if degree[i] <= min_degree or degree[j] <= min_degree:
                 degree_refused += 1
                 continue
-            m0 = _normal(vertices, o0, i, o1)
-            m1 = _normal(vertices, o1, j, o0)
+            m0 = triangle_normal(vertices, o0, i, o1)
+            m1 = triangle_normal(vertices, o1, j, o0)
             dx = vertices[o1, 0] - vertices[o0, 0]
             dy = vertices[o1, 1] - vertices[o0, 1]
             dz = vertices[o1, 2] - vertices[o0, 2]
@@ -276,7 +276,7 @@ def _flip_sweeps(vertices, faces, edges, edge_faces, edge_opposite, face_edges, 
                     or abs(w_dot_c) > fold_ratio * new_length * c_norm):
                 crease += 1
                 continue
-            _flip_edge_arrays(faces, edges, edge_faces, edge_opposite, face_edges, degree, e)
+            flip_edge_arrays(faces, edges, edge_faces, edge_opposite, face_edges, degree, e)
             flipped[e] = 1
             flipped_now += 1
         n_flipped += flipped_now
@@ -324,7 +324,7 @@ def _sorted_edge_order(edges, flipped, n_vertices):
 
 
 @jit
-def _canonical_topology(faces, edges, edge_faces, edge_opposite, face_edges, flipped, n_vertices):
+def canonical_topology(faces, edges, edge_faces, edge_opposite, face_edges, flipped, n_vertices):
     """The Topology arrays build_topology would give for ``faces`` after a flip sweep.
 
     Sorts the edges again (:func:`_sorted_edge_order`), permutes the per-edge arrays,
@@ -450,7 +450,7 @@ def flip_topology(vertices: np.ndarray, topology: Topology, *,
     if result.n_flipped == 0:
         return topology, result
     (edges, edge_faces, edge_opposite, face_edges,
-     vf_ptr, vf_idx, vn_ptr, vn_idx) = _canonical_topology(faces, edges, edge_faces, edge_opposite,
+     vf_ptr, vf_idx, vn_ptr, vn_idx) = canonical_topology(faces, edges, edge_faces, edge_opposite,
                                                            face_edges, flipped, topology.n_vertices)
     new = Topology(faces=faces, edges=edges, edge_faces=edge_faces, edge_opposite=edge_opposite,
                    face_edges=face_edges, vf_ptr=vf_ptr, vf_idx=vf_idx, vn_ptr=vn_ptr,
@@ -467,3 +467,12 @@ def flip_edges(vertices: np.ndarray, faces: np.ndarray, **options) -> tuple[np.n
     v = np.asarray(vertices)
     topology, stats = flip_topology(v, build_topology(faces, len(v)), **options)
     return topology.faces, stats.n_flipped
+
+
+# The old private names vwsim/dynamics/mc_flips.py still imports (it is changing on another branch and takes
+# the public names when that lands).
+_canonical_topology = canonical_topology
+_corner = corner_of
+_flip_edge_arrays = flip_edge_arrays
+_joined = are_joined
+_normal = triangle_normal

@@ -29,6 +29,7 @@ import numpy as np
 
 from vwsim._numba import jit
 from vwsim.geometry.checks import check_mesh, load_mesh, signed_volume, volume_centroid
+from vwsim.geometry.flips import triangle_normal
 
 SurfaceMap = Callable[[np.ndarray], np.ndarray]
 
@@ -194,16 +195,8 @@ def _angle(X, o, a, b):
 
 
 @jit
-def _normal(X, a, b, c):
-    """(b - a) x (c - a) as a tuple."""
-    ux, uy, uz = X[b, 0] - X[a, 0], X[b, 1] - X[a, 1], X[b, 2] - X[a, 2]
-    vx, vy, vz = X[c, 0] - X[a, 0], X[c, 1] - X[a, 1], X[c, 2] - X[a, 2]
-    return uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
-
-
-@jit
 def _same_side(X, a, b, c, n):
-    m = _normal(X, a, b, c)
+    m = triangle_normal(X, a, b, c)
     return m[0] * n[0] + m[1] * n[1] + m[2] * n[2] > 0.0
 
 
@@ -277,8 +270,8 @@ def flip_to_delaunay(X, F, max_passes):
                     continue
                 if _angle(X, o0, a, b) + _angle(X, o1, a, b) <= math.pi + 1e-10:
                     continue
-                n0 = _normal(X, a, b, o0)
-                n1 = _normal(X, b, a, o1)
+                n0 = triangle_normal(X, a, b, o0)
+                n1 = triangle_normal(X, b, a, o1)
                 n_old = (n0[0] + n1[0], n0[1] + n1[1], n0[2] + n1[2])
                 if not (_same_side(X, o1, b, o0, n_old) and _same_side(X, o0, a, o1, n_old)):
                     continue

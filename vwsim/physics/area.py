@@ -9,9 +9,9 @@ Force on vertex a of face f: -dE_a/dA * dA_f/dx_a, with
     dE_a/dA = kappa_a (1 - A_t^2 / A^2)     (the 1/A makes this differ from 2 kappa_a (A - A_t)/A)
     dA_f/dx_a = n_f x (x_c - x_b) / 2        (n_f the unit outward normal; cyclic in a, b, c)
 
-For speed the term is evaluated inside ``vwsim.physics.membrane_kernel._membrane_kernel``, which
+For speed the term is evaluated inside ``vwsim.physics.membrane_kernel.membrane_kernel``, which
 computes bending, area and volume in the same passes over the mesh; this module holds the
-formula (``_area_penalty``) and the public function, which runs that same kernel with the
+formula (``area_penalty``) and the public function, which runs that same kernel with the
 other terms switched off, so the tested code is the code the run loop runs. The argument
 checks shared by the three membrane modules live here too.
 """
@@ -23,7 +23,7 @@ from vwsim._numba import jit
 
 
 @jit
-def _area_penalty(area, kappa_a, area_target):
+def area_penalty(area, kappa_a, area_target):
     """E_a = kappa_a (A - A_t)^2 / A and dE_a/dA; exactly (0, 0) when kappa_a == 0."""
     if kappa_a == 0.0:
         return 0.0, 0.0
@@ -42,17 +42,17 @@ def area_energy_forces(vertices, faces, kappa_a: float, area_target: float, forc
 
     Returns (energy, forces).
     """
-    # imported here because bending.py imports _area_penalty from this module
-    from vwsim.physics.membrane_kernel import _run_membrane_kernel
+    # imported here because bending.py imports area_penalty from this module
+    from vwsim.physics.membrane_kernel import run_membrane_kernel
 
-    kappa_a = _check_scalar("kappa_a", kappa_a, nonnegative=True)
-    area_target = _check_scalar("area_target", area_target, positive=True)
-    energies, forces = _run_membrane_kernel(vertices, faces, forces, kappa_a=kappa_a,
+    kappa_a = check_scalar("kappa_a", kappa_a, nonnegative=True)
+    area_target = check_scalar("area_target", area_target, positive=True)
+    energies, forces = run_membrane_kernel(vertices, faces, forces, kappa_a=kappa_a,
                                             area_target=area_target)
     return float(energies[1]), forces
 
 
-def _as_positions(vertices):
+def as_positions(vertices):
     """(N, 3) finite float64 C-contiguous positions, or ValueError."""
     x = np.ascontiguousarray(vertices, dtype=np.float64)
     if x.ndim != 2 or x.shape[1] != 3:
@@ -62,7 +62,7 @@ def _as_positions(vertices):
     return x
 
 
-def _as_forces(forces, n_vertices):
+def as_forces(forces, n_vertices):
     """The caller's force array, checked so kernels can add into it, or new zeros."""
     if forces is None:
         return np.zeros((n_vertices, 3))
@@ -74,7 +74,7 @@ def _as_forces(forces, n_vertices):
     return forces
 
 
-def _check_scalar(name, value, nonnegative=False, positive=False):
+def check_scalar(name, value, nonnegative=False, positive=False):
     """float(value), or ValueError if it is not finite (or negative / not positive as asked)."""
     v = float(value)
     if not math.isfinite(v) or (nonnegative and v < 0.0) or (positive and v <= 0.0):

@@ -30,7 +30,7 @@ clockwise, o opposite, area vector N_f), N_f / |N_f|^2 times (x_o - x_v).(x_u - 
 of combinations of N_f and the face's edge vectors, and the force pass is one loop over
 faces (docs/membrane.md derives it).
 
-The run evaluates this term in ``vwsim.physics.membrane_kernel._membrane_kernel``, together
+The run evaluates this term in ``vwsim.physics.membrane_kernel.membrane_kernel``, together
 with every other membrane term, because they share the face area vectors, edge lengths and
 cotangents; each term is switched off by its modulus being zero, and the functions of this
 module call that kernel with the other moduli zero.
@@ -39,7 +39,7 @@ import math
 
 from vwsim._numba import jit
 from vwsim.geometry.topology import Topology
-from vwsim.physics.area import _check_scalar
+from vwsim.physics.area import check_scalar
 
 
 # atan2 from Cephes' atan (S. L. Moshier): reduce to z = min/max in [0, 1], take z <= 0.66
@@ -52,7 +52,7 @@ _PI_4_LOW = 3.061616997868382943065e-17  # pi/4 - float(pi/4)
 
 
 @jit
-def _atan2(y, x):
+def atan2_fast(y, x):
     """atan2(y, x) in [-pi, pi], as math.atan2 to round-off (atan2(0, 0) = 0)."""
     ay = abs(y)
     ax = abs(x)
@@ -93,7 +93,7 @@ def _atan2(y, x):
 # max relative error 1.1e-16 against long-double arctan (scripts/fit_atan.py reproduces the
 # coefficients and the error). The membrane kernel takes a dihedral angle as
 # 2 atan(tan(theta / 2)), which for |theta| up to 28 degrees (almost every edge of a
-# membrane mesh) costs one division and this polynomial instead of _atan2's two divisions
+# membrane mesh) costs one division and this polynomial instead of atan2_fast's two divisions
 # and branches.
 HALF_ANGLE_T_MAX = 0.25
 _ATAN_P = (-0.3333333333333329, 0.19999999999926443, -0.14285714262605764, 0.11111108272689307,
@@ -101,7 +101,7 @@ _ATAN_P = (-0.3333333333333329, 0.19999999999926443, -0.14285714262605764, 0.111
 
 
 @jit
-def _atan_small(t):
+def atan_small(t):
     """atan(t) for |t| <= HALF_ANGLE_T_MAX, to round-off (see _ATAN_P)."""
     c0, c1, c2, c3, c4, c5, c6, c7 = _ATAN_P
     u = t * t
@@ -124,8 +124,13 @@ def bending_energy_forces(vertices, topology: Topology, kappa_b: float, H0: floa
     """
     if not isinstance(topology, Topology):
         raise TypeError("topology must be a vwsim.geometry.topology.Topology")
-    kappa_b = _check_scalar("kappa_b", kappa_b, nonnegative=True)
-    H0 = _check_scalar("H0", H0)
-    from vwsim.physics.membrane_kernel import _run_membrane_kernel  # it imports _atan2 from here
-    energies, forces = _run_membrane_kernel(vertices, topology, forces, kappa_b=kappa_b, H0=H0)
+    kappa_b = check_scalar("kappa_b", kappa_b, nonnegative=True)
+    H0 = check_scalar("H0", H0)
+    from vwsim.physics.membrane_kernel import run_membrane_kernel  # it imports atan2_fast from here
+    energies, forces = run_membrane_kernel(vertices, topology, forces, kappa_b=kappa_b, H0=H0)
     return float(energies[0]), forces
+
+
+# The old private names vwsim/dynamics/mc_flips.py still imports (it is changing on another branch and takes
+# the public names when that lands).
+_atan2 = atan2_fast

@@ -96,17 +96,17 @@ AREAS = VERTEX_AREAS[1:]  # "voronoi", "barycentric": the mesh's own vertex area
 
 
 @jit
-def _vertex_areas(vertices, faces, voronoi, areas, frames):
+def vertex_area_kernel(vertices, faces, voronoi, areas, frames):
     """Vertex areas into ``areas`` (N,) (Voronoi if ``voronoi`` else barycentric) and, per
     face, frames[f] = (1 / |N|, c_0 / 4, c_1 / 4, c_2 / 4, L_0 / (4 |N|), L_1 / (4 |N|),
-    L_2 / (4 |N|)) into ``frames`` (F, 7) for :func:`_add_weighted_area_forces` (N = e_1 x e_2,
+    L_2 / (4 |N|)) into ``frames`` (F, 7) for :func:`add_weighted_area_forces` (N = e_1 x e_2,
     c_m the corner cotangents, L_m = |e_m|^2; all zeros for a zero-area face)."""
     _face_pass(vertices, faces, voronoi, areas, frames)
 
 
 @jit
 def _face_pass(vertices, faces, voronoi, areas, frames):
-    """The vertex-area pass of :func:`_vertex_areas`."""
+    """The vertex-area pass of :func:`vertex_area_kernel`."""
     for i in range(areas.shape[0]):
         areas[i] = 0.0
     for f in range(faces.shape[0]):
@@ -161,10 +161,10 @@ def _face_pass(vertices, faces, voronoi, areas, frames):
 
 
 @jit
-def _add_weighted_area_forces(vertices, faces, frames, weights, voronoi, forces):
+def add_weighted_area_forces(vertices, faces, frames, weights, voronoi, forces):
     """forces -= grad (sum_i weights_i A_i), weights fixed; Voronoi A_i if ``voronoi``.
 
-    ``frames`` from :func:`_vertex_areas` at the same vertices and with the same
+    ``frames`` from :func:`vertex_area_kernel` at the same vertices and with the same
     ``voronoi``. The building block of every energy of the form sum_i s_i A_i: E_loc
     (s_i = dE/dA_i) and the area part of adhesion, sum_i V(d_i) A_i. Zero-area faces add
     nothing. Per face, the spring factors h_m of the module docstring, then
@@ -251,9 +251,9 @@ def _local_area_energy_forces(vertices, faces, k_loc, reference_areas, voronoi, 
     """
     s = np.empty(vertices.shape[0])
     frames = np.empty((faces.shape[0], 7))
-    _vertex_areas(vertices, faces, voronoi, s, frames)
+    vertex_area_kernel(vertices, faces, voronoi, s, frames)
     energy = _area_strain_weights(s, reference_areas, k_loc)
-    _add_weighted_area_forces(vertices, faces, frames, s, voronoi, forces)
+    add_weighted_area_forces(vertices, faces, frames, s, voronoi, forces)
     return energy
 
 
@@ -284,7 +284,7 @@ def vertex_areas(vertices: np.ndarray, faces: np.ndarray, area: str = "voronoi")
     v = _as_vertices(vertices)
     f = _as_faces(faces, len(v))
     out = np.empty(len(v))
-    _vertex_areas(v, f, area == "voronoi", out, np.empty((len(f), 7)))
+    vertex_area_kernel(v, f, area == "voronoi", out, np.empty((len(f), 7)))
     return out
 
 
@@ -319,3 +319,9 @@ def local_area_energy_forces(vertices: np.ndarray, faces: np.ndarray, k_loc: flo
         raise ValueError("forces must be a C-contiguous float64 array shaped like vertices")
     energy = _local_area_energy_forces(v, f, float(k_loc), ref, area == "voronoi", forces)
     return energy, forces
+
+
+# The old private names vwsim/physics/adhesion.py still imports (it is changing on another branch and takes
+# the public names when that lands).
+_vertex_areas = vertex_area_kernel
+_add_weighted_area_forces = add_weighted_area_forces

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vwsim.geometry.topology import Topology
-from vwsim.physics.membrane_kernel import MembraneScratch, _membrane_kernel
+from vwsim.physics.membrane_kernel import MembraneScratch, membrane_kernel
 
 
 @dataclass
@@ -54,7 +54,7 @@ class MembraneModel:
                    overwrite: bool = False) -> MembraneEnergies:
         """Add -grad E_membrane into ``forces`` (Nv, 3), or write it there if ``overwrite``;
         return the terms' energies."""
-        _membrane_kernel(x, topology.faces, topology.edges, topology.edge_faces, topology.face_edges,
+        membrane_kernel(x, topology.faces, topology.edges, topology.edge_faces, topology.face_edges,
                          self.kappa_b, self.H0, self.kappa_a, self.area_target, self.kappa_v, self.volume_target,
                          self.k_local_area, self.reference_areas, self.k_tether, self.tether_min, self.tether_max,
                          overwrite, forces, *self._scratch_args)

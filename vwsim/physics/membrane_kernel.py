@@ -29,10 +29,10 @@ from vwsim._numba import jit as strict_jit
 from vwsim._numba import jit_kernel as jit, jit_kernel_parallel as jit_parallel, prange
 from vwsim.errors import MeshError
 from vwsim.geometry.topology import Topology, build_topology
-from vwsim.physics.area import _area_penalty, _as_forces, _as_positions
-from vwsim.physics.bending import HALF_ANGLE_T_MAX, _atan2, _atan_small
-from vwsim.physics.tethers import _tether_stretch
-from vwsim.physics.volume import _volume_penalty
+from vwsim.physics.area import area_penalty, as_forces, as_positions
+from vwsim.physics.bending import HALF_ANGLE_T_MAX, atan2_fast, atan_small
+from vwsim.physics.tethers import tether_stretch
+from vwsim.physics.volume import volume_penalty
 
 CHUNKS = 2
 """Fixed number of chunks of each pass (see the module docstring)."""
@@ -106,7 +106,7 @@ def _tether_walls(x, edges, lo, hi, edge_work, k_tether, l_min, l_max, forces):
     e_tether = 0.0
     for e in range(lo, hi):
         le = edge_work[e, 2]
-        stretch = _tether_stretch(le, l_min, l_max)
+        stretch = tether_stretch(le, l_min, l_max)
         if stretch == 0.0:
             continue
         e_tether += k_tether * stretch * stretch
@@ -132,7 +132,7 @@ def _edge_pass(x, edges, edge_faces, lo, hi, face_normal, edge_theta_over_l, edg
 
     theta_e = 2 atan(t), t = tan(theta_e / 2) = sin / (1 + cos) of the unit normals' angle;
     one division gives both t and 1 / l_e. |t| <= HALF_ANGLE_T_MAX takes the polynomial
-    _atan_small in the second loop, larger angles (and theta_e = pi, degenerate faces) _atan2
+    atan_small in the second loop, larger angles (and theta_e = pi, degenerate faces) atan2_fast
     in the first.
     """
     for e in range(lo, hi):
@@ -166,7 +166,7 @@ def _edge_pass(x, edges, edge_faces, lo, hi, face_normal, edge_theta_over_l, edg
             edge_work[e, 1] = one_cos * r  # 1 / l_e
         else:  # rare: angles above 28 degrees, theta = pi, degenerate faces
             edge_work[e, 0] = math.inf
-            edge_work[e, 1] = _atan2(sin_l / le, cos_t)
+            edge_work[e, 1] = atan2_fast(sin_l / le, cos_t)
         edge_work[e, 2] = le
     # the polynomial and the scatter in a loop of their own: kept apart, each loop's
     # dependency chain is short enough for the CPU to overlap iterations (fused, the
@@ -174,7 +174,7 @@ def _edge_pass(x, edges, edge_faces, lo, hi, face_normal, edge_theta_over_l, edg
     for e in range(lo, hi):
         t = edge_work[e, 0]
         if t != math.inf:
-            theta = 2.0 * _atan_small(t)
+            theta = 2.0 * atan_small(t)
             inv_l = edge_work[e, 1]
         else:
             theta = edge_work[e, 1]
@@ -304,7 +304,7 @@ def _force_pass(x, faces, face_edges, lo, hi, face_normal, edge_theta_over_l, ve
 
 
 @jit_parallel
-def _membrane_kernel(x, faces, edges, edge_faces, face_edges,
+def membrane_kernel(x, faces, edges, edge_faces, face_edges,
                      kappa_b, H0, kappa_a, area_target, kappa_v, volume_target,
                      k_loc, reference_areas, k_tether, l_min, l_max, zero_forces,
                      forces, vertex_area, vertex_H, face_normal, edge_theta_over_l, edge_work,
@@ -368,8 +368,8 @@ def _membrane_kernel(x, faces, edges, edge_faces, face_edges,
     e_bend = 2.0 * kappa_b * (s0[3] + s1[3])
     e_loc = k_loc * (s0[4] + s1[4])
     e_tether = s0[2] + s1[2]
-    e_a, g_a = _area_penalty(area, kappa_a, area_target)
-    e_v, g_v = _volume_penalty(volume, kappa_v, volume_target)
+    e_a, g_a = area_penalty(area, kappa_a, area_target)
+    e_v, g_v = volume_penalty(volume, kappa_v, volume_target)
     energies[0] = e_bend
     energies[1] = e_a
     energies[2] = e_v
@@ -397,7 +397,7 @@ def _membrane_kernel(x, faces, edges, edge_faces, face_edges,
 
 @dataclass(frozen=True)
 class MembraneScratch:
-    """Preallocated work arrays of ``_membrane_kernel`` for one mesh (see its docstring)."""
+    """Preallocated work arrays of ``membrane_kernel`` for one mesh (see its docstring)."""
 
     vertex_area: np.ndarray
     vertex_H: np.ndarray
@@ -419,19 +419,19 @@ class MembraneScratch:
                    np.zeros((CHUNKS, 8)), np.zeros(N_ENERGIES))
 
     def arrays(self) -> tuple:
-        """The arrays in the order ``_membrane_kernel`` takes them."""
+        """The arrays in the order ``membrane_kernel`` takes them."""
         return tuple(getattr(self, f.name) for f in fields(self))
 
 
-def _run_membrane_kernel(vertices, mesh, forces, kappa_b=0.0, H0=0.0, kappa_a=0.0, area_target=1.0,
+def run_membrane_kernel(vertices, mesh, forces, kappa_b=0.0, H0=0.0, kappa_a=0.0, area_target=1.0,
                          kappa_v=0.0, volume_target=1.0, k_loc=0.0, reference_areas=None, k_tether=0.0,
                          l_min=0.0, l_max=np.inf):
-    """Validate, allocate scratch and run ``_membrane_kernel``; ``mesh`` is a Topology or faces.
+    """Validate, allocate scratch and run ``membrane_kernel``; ``mesh`` is a Topology or faces.
 
     Returns (energies (7,), forces). Moduli and targets are checked by the public callers;
     ``reference_areas`` None is 1 per vertex (only read when k_loc > 0).
     """
-    x = _as_positions(vertices)
+    x = as_positions(vertices)
     if isinstance(mesh, Topology):
         topology = mesh
     else:
@@ -443,10 +443,10 @@ def _run_membrane_kernel(vertices, mesh, forces, kappa_b=0.0, H0=0.0, kappa_a=0.
         topology = build_topology(faces, len(x), source="faces")
     if topology.n_vertices != len(x):
         raise ValueError(f"the mesh has {topology.n_vertices} vertices, positions have {len(x)}")
-    forces = _as_forces(forces, len(x))
+    forces = as_forces(forces, len(x))
     ref = np.ones(len(x)) if reference_areas is None else np.ascontiguousarray(reference_areas, dtype=np.float64)
     s = MembraneScratch.for_topology(topology)
-    _membrane_kernel(x, topology.faces, topology.edges, topology.edge_faces, topology.face_edges,
+    membrane_kernel(x, topology.faces, topology.edges, topology.edge_faces, topology.face_edges,
                      kappa_b, H0, kappa_a, area_target, kappa_v, volume_target, k_loc, ref, k_tether, l_min, l_max,
                      False, forces, *s.arrays())
     return s.energies, forces

@@ -38,7 +38,7 @@ DEFAULT_L_MAX_FACTOR = 1.4
 
 
 @jit
-def _tether_stretch(length, l_min, l_max):
+def tether_stretch(length, l_min, l_max):
     """How far ``length`` lies outside [l_min, l_max]: l - l_max above, l - l_min below, else
     0; V = k stretch^2 and V'(l) = 2 k stretch."""
     if length > l_max:
@@ -62,7 +62,7 @@ def _tether_energy_forces(vertices, edges, k, l_min, l_max, forces):
         dy = vertices[i, 1] - vertices[j, 1]
         dz = vertices[i, 2] - vertices[j, 2]
         length = np.sqrt(dx * dx + dy * dy + dz * dz)
-        stretch = _tether_stretch(length, l_min, l_max)
+        stretch = tether_stretch(length, l_min, l_max)
         if stretch == 0.0:
             continue
         energy += k * stretch * stretch

@@ -14,17 +14,17 @@ face gives 1/6 sum_f x_b x x_c; on a closed mesh the two are identical, and the 
 does not depend on where the origin is, so it rounds better far from it.)
 The penalty assumes V > 0: an inverted or collapsed mesh is for the run loop's guards.
 
-As for the area term, the kernel is ``vwsim.physics.membrane_kernel._membrane_kernel``; this module
-holds the formula (``_volume_penalty``), the target volume and the public function.
+As for the area term, the kernel is ``vwsim.physics.membrane_kernel.membrane_kernel``; this module
+holds the formula (``volume_penalty``), the target volume and the public function.
 """
 import math
 
 from vwsim._numba import jit
-from vwsim.physics.area import _check_scalar
+from vwsim.physics.area import check_scalar
 
 
 @jit
-def _volume_penalty(volume, kappa_v, volume_target):
+def volume_penalty(volume, kappa_v, volume_target):
     """E_v = kappa_v (V - V_t)^2 / V and dE_v/dV; exactly (0, 0) when kappa_v == 0."""
     if kappa_v == 0.0:
         return 0.0, 0.0
@@ -38,8 +38,8 @@ def target_volume(area_target: float, reduced_volume: float) -> float:
     The volume of the sphere of area A_t, times the reduced volume v (1 for a sphere,
     about 0.65 for a red-blood-cell-like biconcave shape).
     """
-    area_target = _check_scalar("area_target", area_target, positive=True)
-    reduced_volume = _check_scalar("reduced_volume", reduced_volume, positive=True)
+    area_target = check_scalar("area_target", area_target, positive=True)
+    reduced_volume = check_scalar("reduced_volume", reduced_volume, positive=True)
     return reduced_volume * (4.0 * math.pi / 3.0) * (area_target / (4.0 * math.pi)) ** 1.5
 
 
@@ -54,11 +54,11 @@ def volume_energy_forces(vertices, faces, kappa_v: float, volume_target: float, 
 
     Returns (energy, forces).
     """
-    # imported here because bending.py imports _volume_penalty from this module
-    from vwsim.physics.membrane_kernel import _run_membrane_kernel
+    # imported here because bending.py imports volume_penalty from this module
+    from vwsim.physics.membrane_kernel import run_membrane_kernel
 
-    kappa_v = _check_scalar("kappa_v", kappa_v, nonnegative=True)
-    volume_target = _check_scalar("volume_target", volume_target, positive=True)
-    energies, forces = _run_membrane_kernel(vertices, faces, forces, kappa_v=kappa_v,
+    kappa_v = check_scalar("kappa_v", kappa_v, nonnegative=True)
+    volume_target = check_scalar("volume_target", volume_target, positive=True)
+    energies, forces = run_membrane_kernel(vertices, faces, forces, kappa_v=kappa_v,
                                             volume_target=volume_target)
     return float(energies[2]), forces
