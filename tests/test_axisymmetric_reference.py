@@ -1,31 +1,21 @@
-"""scripts/axisymmetric_reference.py: the independent axisymmetric reference for the relaxed
+"""vwsim/validation/axisymmetric_reference.py: the independent axisymmetric reference for the relaxed
 vesicle energies in docs/validation.md (Mechanics). Fast (5-10 s): the energy functional
 on the sphere and on exact spheroids (scipy quad in the polar angle), the analytic gradients,
 and the minimiser on the prolate (v = 0.7) and oblate/discocyte (v = 0.65) branches.
 """
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from vwsim.validation import axisymmetric_reference as ar
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _load():
-    spec = importlib.util.spec_from_file_location(
-        "axisymmetric_reference", ROOT / "scripts" / "axisymmetric_reference.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod          # dataclasses look the module up while it executes
-    spec.loader.exec_module(mod)
-    return mod
-
-
-ar = _load()
 
 # Literature: Seifert, Berndl & Lipowsky, Phys. Rev. A 44, 1182 (1991), Fig. 8 (C0 = 0), as
 # digitised in cselab/corpuscles, example/min/data/1991_Seifert_et_al_PhysRevA/fig8_a.dat

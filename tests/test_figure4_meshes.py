@@ -3,26 +3,17 @@ the docs say it is. The neck windows' engulfment frames start at their chi0 unde
 own physics, on a sound mesh, placed on the axis below the particle."""
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from vwsim.validation import figure4 as f4
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _load():
-    spec = importlib.util.spec_from_file_location("figure4", ROOT / "scripts" / "figure4.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
-f4 = _load()
 
 
 @pytest.mark.parametrize("side,chi0", [(side, c) for side, cs in f4.NECK_WINDOWS.items() for c in cs])

@@ -15,7 +15,6 @@ as the u_mod = 2 rod, which stays below 0.3 (0.229 measured at t = 50 in the qui
 from __future__ import annotations
 
 import csv
-import importlib.util
 import io
 import math
 import os
@@ -29,17 +28,11 @@ from click.testing import CliRunner
 from vwsim.cli import main
 from vwsim.config import read_toml
 from vwsim.sweep import load_sweep
+from vwsim.validation import reproduce as rp
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs" / "paper"
 FILES = sorted(CONFIGS.rglob("*.toml"))
-
-
-def _reproduce():
-    spec = importlib.util.spec_from_file_location("reproduce", ROOT / "scripts" / "reproduce.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _is_sweep(path: Path) -> bool:
@@ -123,7 +116,6 @@ def test_figure_specifics():
 
 def test_quick_variants_validate(tmp_path):
     """Every figure's --quick sweep (derived into the run folder) validates, on coarse meshes."""
-    rp = _reproduce()
     entries = rp.figure_entries()
     for name, e in entries.items():
         if "reuse" in e:
@@ -145,7 +137,6 @@ def test_quick_variants_validate(tmp_path):
 
 def test_quick_cost_estimate():
     """The quick set fits in about two hours on 2 cores at a 2,562-vertex rate of 250 steps/s."""
-    rp = _reproduce()
     entries = rp.figure_entries()
     text = rp.estimate(entries, list(entries), ROOT / "runs" / "paper", True, 250.0, 2)
     wall = float(text.rsplit(":", 1)[1].split("h")[0])
@@ -166,7 +157,6 @@ def test_cli_list_and_bad_only():
 def test_quick_rod_outcome(tmp_path):
     """Figure 6b at quick size: the side-wise rod at u_mod = 8 wraps far further than at u_mod = 2."""
     steps = int(os.environ.get("VWSIM_VALIDATE_STEPS", "60000"))
-    rp = _reproduce()
     spec = {"quick": {"base": {"run.steps": steps},
                       "grid": {"adhesion.u_mod": [2.0, 8.0], "particle.orientation": ["side"]}}}
     sweep = rp.quick_sweep(CONFIGS / "figS4_S5.toml", spec, tmp_path / "rod")
