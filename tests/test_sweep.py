@@ -985,7 +985,7 @@ def test_jobs_are_signalled_when_the_sweep_dies_hard(tmp_path):
     mark = tmp_path / "mark"
     parent = subprocess.Popen([sys.executable, "-c",
                                "import subprocess, sys, time\n"
-                               "from vwsim.sweep import _die_with_parent\n"
+                               "from vwsim.sweep.local import _die_with_parent\n"
                                f"subprocess.Popen([sys.executable, {str(child)!r}, {str(mark)!r}], "
                                "preexec_fn=_die_with_parent, start_new_session=True)\n"
                                "time.sleep(30)\n"])
@@ -1013,9 +1013,9 @@ def test_job_threads_share_the_cores_among_the_jobs_that_run_together():
 
 
 def test_the_manifest_records_threads_and_wall_time(tmp_path, fake_run, monkeypatch):
-    import vwsim.sweep as sweep_module
+    import vwsim.sweep.local as sweep_local
 
-    monkeypatch.setattr(sweep_module, "available_cores", lambda: 4)
+    monkeypatch.setattr(sweep_local, "available_cores", lambda: 4)
     grid = write_grid(tmp_path, """
         [grid]
         "adhesion.u_mod" = [2.0, 4.0]
@@ -1037,7 +1037,7 @@ def test_the_manifest_records_threads_and_wall_time(tmp_path, fake_run, monkeypa
 
 
 def test_a_sweep_file_with_a_slurm_table_needs_jobs_or_slurm(tmp_path, monkeypatch):
-    import vwsim.sweep as sweep_module
+    import vwsim.sweep.command as command_module
 
     grid = write_grid(tmp_path, """
         [grid]
@@ -1051,8 +1051,8 @@ def test_a_sweep_file_with_a_slurm_table_needs_jobs_or_slurm(tmp_path, monkeypat
     assert cli(grid, "-o", tmp_path / "out", "--dry-run").exit_code == 0  # a plan is always fine
     # without a [slurm] table, no --jobs means one worker per core
     seen = {}
-    monkeypatch.setattr(sweep_module, "available_cores", lambda: 3)
-    monkeypatch.setattr(sweep_module, "run_local", lambda runs, workers, **kw: seen.setdefault("w", workers) and True)
+    monkeypatch.setattr(command_module, "available_cores", lambda: 3)
+    monkeypatch.setattr(command_module, "run_local", lambda runs, workers, **kw: seen.setdefault("w", workers) and True)
     plain = write_grid(tmp_path, """
         [grid]
         "adhesion.u_mod" = [2.0]
