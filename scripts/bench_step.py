@@ -9,7 +9,7 @@ Usage:
 
 The case is scripts/bench.py's (spherical vesicle, superellipsoid cube face-down, every
 default); after 300 steps it times advance() over one flip interval per call with make
-bench's own timer (``bench.time_calls`` on ``bench.advance_fn``: ``--blocks`` blocks, the
+bench's own timer (``perf.timing.time_calls`` on ``perf.timing.advance_fn``: ``--blocks`` blocks, the
 median and range of the blocks' medians, ms per step). No output writers: make bench's
 "advance alone" row. For the comparisons of wait policies and kernel variants that take too
 long under make bench.
@@ -30,7 +30,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import vwsim._numba  # noqa: E402,F401  (sets the OpenMP wait defaults before numba starts its threads)
 import numba  # noqa: E402
 
-import bench  # noqa: E402
+from perf.cases import bench_case  # noqa: E402
+from perf.timing import advance_fn, time_calls  # noqa: E402
 from vwsim.dynamics.simulation import Simulation  # noqa: E402
 from vwsim.assemble import build_case_meshes  # noqa: E402
 
@@ -47,16 +48,16 @@ def main():
     args = parser.parse_args()
 
     numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
-    case = bench.bench_case(args.vertices, args.particle_vertices)
+    case = bench_case(args.vertices, args.particle_vertices)
     sim = Simulation.from_case(case, build_case_meshes(case))
     sim.advance(300)
     if args.segments:
         segments(sim, args.steps)
         return
-    fn, per_call = bench.advance_fn(sim)
+    fn, per_call = advance_fn(sim)
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.busy else None
     try:
-        stat = bench.time_calls(fn, blocks=args.blocks, per_call=per_call)
+        stat = time_calls(fn, blocks=args.blocks, per_call=per_call)
     finally:
         if busy is not None:
             busy.kill()
