@@ -91,7 +91,7 @@ def child_start_profile(nv: int, np_: int) -> dict:
     wanted = {("caching.py", "load_overload"): "numba: load cached kernels (load_overload)",
               ("compiler.py", "compile_extra"): "numba: compiled from scratch (should be 0 when cached)",
               ("closest_point.py", "build_mesh_query"): "build_mesh_query (run's cache misses + uncached rebuild)",
-              ("build.py", "cached_mesh_query"): "vertex_to_surface query structure via cached_mesh_query",
+              ("query_cache.py", "cached_mesh_query"): "vertex_to_surface query structure via cached_mesh_query",
               ("placement.py", "place_particle"): "place_particle",
               ("cache.py", "cached_arrays"): "mesh cache reads (np.load)",
               ("frames.py", "write"): "first VTU frame", ("checkpoint.py", "write_checkpoint"): "first checkpoint"}

@@ -109,10 +109,10 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
         "same kernels called on the same state, ~0.12 s of calls per block. All items of one size run "
         "interleaved, block by block, so each round sees the same load.")
     add("- **Wall-clock time.** Every figure is wall time (`time.perf_counter`, the timer's own overhead "
-        "subtracted). Earlier versions of this report used the calling thread's CPU time, which left out the "
-        "neighbours' time slices on this shared machine; with two parallel kernels it would also leave out "
-        "the second thread's share of the work (and count nothing of the wait for it), so it no longer "
-        "measures the step. Wall time does include other jobs' interference: a load average above "
+        "subtracted). The calling thread's CPU time would leave out the neighbours' time slices on this "
+        "shared machine and, with two parallel kernels, the second thread's share of the work (and the wait "
+        "for it), so it does not measure the step. Wall time does include other jobs' interference: a load "
+        "average above "
         f"{m['cores']}, a drift of the noise probe between start and end, or wide [lo, hi] ranges mean the "
         f"figures are high; the {t2}-thread columns suffer first, because they need both cores at once.")
     add("")
