@@ -64,14 +64,8 @@ def test_the_check_sees_an_upward_import(tmp_path):
 # (physics/adhesion.py's split, dynamics/mc_flips.py): the defining modules keep the old names
 # as aliases of the public ones until those files take the public names. Shrink, never grow.
 PENDING_PRIVATE = {
-    ("dynamics/mc_flips.py", "vwsim.geometry.flips", "_canonical_topology"),
-    ("dynamics/mc_flips.py", "vwsim.geometry.flips", "_corner"),
-    ("dynamics/mc_flips.py", "vwsim.geometry.flips", "_flip_edge_arrays"),
-    ("dynamics/mc_flips.py", "vwsim.geometry.flips", "_joined"),
-    ("dynamics/mc_flips.py", "vwsim.geometry.flips", "_normal"),
     ("dynamics/mc_flips.py", "vwsim.physics.adhesion", "_morse"),
     ("dynamics/mc_flips.py", "vwsim.physics.adhesion", "_switch"),
-    ("dynamics/mc_flips.py", "vwsim.physics.bending", "_atan2"),
     ("physics/adhesion.py", "vwsim.geometry.closest_point", "_count_box_cells"),
     ("physics/adhesion.py", "vwsim.geometry.closest_point", "_fill_box_cells"),
     ("physics/adhesion.py", "vwsim.geometry.closest_point", "_tri_test"),

@@ -26,7 +26,7 @@ below is a property of a STATE, applied to exactly the parts of it the flip chan
 that the flip from an allowed state to an allowed state and its reverse are refused or
 allowed together:
 
-* duplicate (reused from ``flips._flip_sweeps``, with its ``_joined`` walk): o0 == o1 or
+* duplicate (reused from ``flips._flip_sweeps``, with its ``are_joined`` walk): o0 == o1 or
   o0 and o1 already joined. The flipped mesh would not be a manifold (a double edge); a
   manifold's reverse flip never fails it (i and j are joined by no other edge). The walk
   is the costliest test, so it is made last, only for flips the Metropolis test accepts
@@ -91,8 +91,8 @@ five dihedral angles and four face evaluations, not a mesh pass.
 The returned Topology is array-for-array ``build_topology(new_faces)`` (the canonical
 re-sort of :mod:`vwsim.geometry.flips`), or the input object when nothing was accepted.
 
-Numba cache: the kernels here call jitted helpers of vwsim.geometry.flips (_corner,
-_joined, _normal, _flip_edge_arrays), vwsim.physics.bending (_atan2) and
+Numba cache: the kernels here call jitted helpers of vwsim.geometry.flips (corner_of,
+are_joined, triangle_normal, flip_edge_arrays), vwsim.physics.bending (atan2_fast) and
 vwsim.physics.adhesion (_morse, _switch). numba's on-disk
 cache of this module is not invalidated when those change: delete the *.nbi / *.nbc files
 under vwsim/ after editing them.
@@ -105,11 +105,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from vwsim._numba import jit
-from vwsim.geometry.flips import (DEFAULT_MIN_DEGREE, _canonical_topology, _corner, _flip_edge_arrays, _joined,
-                                  _normal)
+from vwsim.geometry.flips import (DEFAULT_MIN_DEGREE, are_joined, canonical_topology, corner_of, flip_edge_arrays,
+                                  triangle_normal)
 from vwsim.geometry.topology import Topology
 from vwsim.physics.adhesion import _morse, _switch
-from vwsim.physics.bending import _atan2
+from vwsim.physics.bending import atan2_fast
 
 DEFAULT_MIN_ANGLE_DEG = 10.0
 """Smallest corner angle a flip may create (degrees); see the module docstring."""
@@ -177,7 +177,7 @@ class MCFlipStats:
 @jit
 def _voronoi_face(x, p0, p1, p2):
     """Circumcentric area of face (p0, p1, p2) given to each corner, as
-    vwsim.physics.local_area._vertex_areas computes it; zeros for a zero-area face."""
+    vwsim.physics.local_area.vertex_area_kernel computes it; zeros for a zero-area face."""
     e0x, e0y, e0z = x[p2, 0] - x[p1, 0], x[p2, 1] - x[p1, 1], x[p2, 2] - x[p1, 2]
     e1x, e1y, e1z = x[p0, 0] - x[p2, 0], x[p0, 1] - x[p2, 1], x[p0, 2] - x[p2, 2]
     e2x, e2y, e2z = x[p1, 0] - x[p0, 0], x[p1, 1] - x[p0, 1], x[p1, 2] - x[p0, 2]
@@ -200,7 +200,7 @@ def _voronoi_face(x, p0, p1, p2):
 @jit
 def _edge_m(x, u, v, nax, nay, naz, nbx, nby, nbz):
     """l theta / 4 of edge (u, v), run u -> v by face A (area vector na), v -> u by face B;
-    theta the signed dihedral (positive where convex), as in _membrane_kernel."""
+    theta the signed dihedral (positive where convex), as in membrane_kernel."""
     ex = x[v, 0] - x[u, 0]
     ey = x[v, 1] - x[u, 1]
     ez = x[v, 2] - x[u, 2]
@@ -208,7 +208,7 @@ def _edge_m(x, u, v, nax, nay, naz, nbx, nby, nbz):
     inv_l = 1.0 / le
     s = ((nay * nbz - naz * nby) * ex + (naz * nbx - nax * nbz) * ey + (nax * nby - nay * nbx) * ez) * inv_l
     c = nax * nbx + nay * nby + naz * nbz
-    return 0.25 * le * _atan2(s, c)
+    return 0.25 * le * atan2_fast(s, c)
 
 
 @jit
@@ -275,7 +275,7 @@ def _penalty_change(x_old, dx, kappa, target):
 def _is_duplicate(faces, edges, edge_faces, edge_opposite, face_edges, e):
     """The flip of slot e would double an edge: o0 and o1 already joined (or equal)."""
     o0, o1 = edge_opposite[e, 0], edge_opposite[e, 1]
-    return o0 == o1 or _joined(faces, face_edges, edge_faces, o0, edge_faces[e, 0], o1)
+    return o0 == o1 or are_joined(faces, face_edges, edge_faces, o0, edge_faces[e, 0], o1)
 
 
 @jit
@@ -299,8 +299,8 @@ def _other_face(edge_faces, e, f):
 @jit
 def _rim(faces, face_edges, f0, f1, i, j):
     """The quad's rim edges r1 = (j, o0), r2 = (o0, i) (of f0), r3 = (i, o1), r4 = (o1, j) (of f1)."""
-    ki = _corner(faces, f0, i)
-    kj = _corner(faces, f1, j)
+    ki = corner_of(faces, f0, i)
+    kj = corner_of(faces, f1, j)
     return face_edges[f0, ki], face_edges[f0, (ki + 1) % 3], face_edges[f1, kj], face_edges[f1, (kj + 1) % 3]
 
 
@@ -312,7 +312,7 @@ def _apply_flip(faces, edges, edge_faces, edge_opposite, face_edges, degree, fac
     i, j = edges[e, 0], edges[e, 1]
     o0, o1 = edge_opposite[e, 0], edge_opposite[e, 1]
     f0, f1 = edge_faces[e, 0], edge_faces[e, 1]
-    e_j_o0, e_o0_i, e_i_o1, e_o1_j = _flip_edge_arrays(faces, edges, edge_faces, edge_opposite, face_edges,
+    e_j_o0, e_o0_i, e_i_o1, e_o1_j = flip_edge_arrays(faces, edges, edge_faces, edge_opposite, face_edges,
                                                        degree, e)
     for k in range(4):
         face_n[f0, k] = work[_W_N0 + k]
@@ -334,7 +334,7 @@ def _apply_flip(faces, edges, edge_faces, edge_opposite, face_edges, degree, fac
 
 @jit
 def _mc_state(x, faces, edges, edge_faces, face_n, edge_m, vert_m, vert_ab, vert_av, totals):
-    """The cached state of the current topology, by the passes of _membrane_kernel
+    """The cached state of the current topology, by the passes of membrane_kernel
     (face area vectors, barycentric areas, A, V; dihedrals; M) plus the Voronoi areas.
     totals[0:2] = (A, V); totals[2] (E_adh) is left to the caller."""
     nv = x.shape[0]
@@ -346,7 +346,7 @@ def _mc_state(x, faces, edges, edge_faces, face_n, edge_m, vert_m, vert_ab, vert
     vol6 = 0.0
     for f in range(faces.shape[0]):
         a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-        n = _normal(x, a, b, c)
+        n = triangle_normal(x, a, b, c)
         nn = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
         face_n[f, 0], face_n[f, 1], face_n[f, 2], face_n[f, 3] = n[0], n[1], n[2], nn
         area2 += nn
@@ -408,8 +408,8 @@ def _mc_sweep(x, faces, edges, edge_faces, edge_opposite, face_edges, degree, fa
             stats[_DEGREE] += 1
             continue
         # the new faces (o0, i, o1) and (o1, j, o0)
-        n0 = _normal(x, o0, i, o1)
-        n1 = _normal(x, o1, j, o0)
+        n0 = triangle_normal(x, o0, i, o1)
+        n1 = triangle_normal(x, o1, j, o0)
         nn0 = math.sqrt(n0[0] * n0[0] + n0[1] * n0[1] + n0[2] * n0[2])
         nn1 = math.sqrt(n1[0] * n1[0] + n1[1] * n1[1] + n1[2] * n1[2])
         cot_min = p[_COT_MIN]
@@ -701,7 +701,7 @@ def mc_flip_topology(vertices: np.ndarray, topology: Topology, membrane, kT: flo
     if result.n_accepted == 0:
         return topology, result
     (edges, edge_faces, edge_opposite, face_edges,
-     vf_ptr, vf_idx, vn_ptr, vn_idx) = _canonical_topology(state.faces, state.edges, state.edge_faces,
+     vf_ptr, vf_idx, vn_ptr, vn_idx) = canonical_topology(state.faces, state.edges, state.edge_faces,
                                                            state.edge_opposite, state.face_edges, state.flipped,
                                                            len(x))
     new = Topology(faces=state.faces, edges=edges, edge_faces=edge_faces, edge_opposite=edge_opposite,

@@ -468,11 +468,3 @@ def flip_edges(vertices: np.ndarray, faces: np.ndarray, **options) -> tuple[np.n
     topology, stats = flip_topology(v, build_topology(faces, len(v)), **options)
     return topology.faces, stats.n_flipped
 
-
-# The old private names vwsim/dynamics/mc_flips.py still imports (it is changing on another branch and takes
-# the public names when that lands).
-_canonical_topology = canonical_topology
-_corner = corner_of
-_flip_edge_arrays = flip_edge_arrays
-_joined = are_joined
-_normal = triangle_normal

@@ -130,7 +130,3 @@ def bending_energy_forces(vertices, topology: Topology, kappa_b: float, H0: floa
     energies, forces = run_membrane_kernel(vertices, topology, forces, kappa_b=kappa_b, H0=H0)
     return float(energies[0]), forces
 
-
-# The old private names vwsim/dynamics/mc_flips.py still imports (it is changing on another branch and takes
-# the public names when that lands).
-_atan2 = atan2_fast
