@@ -224,6 +224,14 @@ CLAIMS = [
                  _u("fig6_paper_model", (6,), _not_engulfed, particle__orientation="tip")), 2),
     Claim("Fig. 6, paper model: rods partial at u_mod 2", "partial",
           _u("fig6_paper_model", (2,), _not_engulfed), 2),
+    # the same model with Langevin noise at the paper's temperature (configs/diagnostics/thermal/fig6_thermal.toml)
+    Claim("Fig. 6 with noise (kT = kappa_b / 20): side-wise rod fully wrapped at u_mod 6", "engulfed",
+          _u("fig6_thermal", (6,), _engulfed, particle__shape="rod", particle__orientation="side"), 1),
+    Claim("Fig. 6 with noise: tip-wise rod and corner cube fully wrapped at u_mod 8", "engulfed",
+          _union(_u("fig6_thermal", (8,), _engulfed, particle__shape="rod", particle__orientation="tip"),
+                 _u("fig6_thermal", (8,), _engulfed, particle__shape="cube")), 2),
+    Claim("Fig. 6 with noise: tip-wise rod not fully wrapped at u_mod 6", "partial",
+          _u("fig6_thermal", (6,), _not_engulfed, particle__shape="rod", particle__orientation="tip"), 1),
 ]
 
 
