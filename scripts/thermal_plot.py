@@ -36,7 +36,8 @@ def how_it_ended(summary: dict) -> str:
     for word in ("engulfed", "settled"):
         if word in stopped:
             return word
-    return summary.get("status", "running")
+    status = summary.get("status", "running")
+    return "t_max" if status == "completed" else status
 
 
 def _label(run: Path) -> str:

@@ -367,9 +367,10 @@ def check_temperature(name, series, tol, within_errors=True):
 @pytest.mark.slow  # 60 time units, 10 s
 def test_thermal_equipartition_short_run():
     """Mesh contact (the tilted rod), 55 time units after a burn-in of 5 (the starting mesh's
-    relaxation heats the membrane to ~2.4 kT over the first 5). Measured standard errors (block
-    averages): 0.9% for the vertex average (the slow collective membrane modes, not the 486
-    degrees of freedom, set it), ~3% for each particle axis (~2,750 velocity memories).
+    relaxation heats the membrane to ~2.4 kT over the first 5). Measured (thermal upkeep
+    defaults): vertices 0.999 +- 0.009. Standard errors (block averages): 0.9% for the
+    vertex average (the slow collective membrane modes, not the 486 degrees of freedom, set
+    it), ~3% for each particle axis (~2,750 velocity memories).
     Tolerances: 3% on the vertices, 12% on each of the six particle averages (~4 standard
     errors), each also within 4 of its own measured standard errors."""
     sim, vert, trans, rot = thermal_run(60.0, MESH_CONTACT)
@@ -382,12 +383,11 @@ def test_thermal_equipartition_short_run():
 @pytest.mark.timeout(7200)  # 1,000 time units
 def test_thermal_equipartition_long_run():
     """1,000 time units: each particle axis within 4% of kT and within 4 standard errors
-    (measured errors 0.5-0.7%); the vertices within 3%. The vertex average is not held to its
-    own standard error (0.2-0.4%): with flips off the mesh grows sliver faces over hundreds
-    of time units, and where one folds onto its neighbour the bending energy jumps (docs/
-    dynamics.md), which heated the membrane by 1.7% in one of the two seeds tried."""
+    (measured errors 0.5-0.7%); the vertices within 3% and within 4 standard errors (measured
+    0.9995 +- 0.0015 with the thermal upkeep defaults, whose tether window keeps the sliver
+    faces that can fold, docs/dynamics.md defect 2, from forming with the flips off)."""
     sim, vert, trans, rot = thermal_run(1000.0, MESH_CONTACT)
-    check_temperature("vertices", vert, 0.03, within_errors=False)
+    check_temperature("vertices", vert, 0.03)
     check_temperature("particle translation", trans, 0.04)
     check_temperature("particle rotation", rot, 0.04)
 
