@@ -4,6 +4,7 @@
     .venv/bin/python scripts/figure4.py [--jobs N]             # the full set, t = 100 (~20 min on 2)
     .venv/bin/python scripts/figure4.py --quick --analyze-only # tables and plot from what has run
     .venv/bin/python scripts/figure4.py --make-meshes          # (re)write configs/paper/fig4/meshes
+    .venv/bin/python scripts/figure4.py --schemes vertex_to_vertex -o DIR  # one scheme's windows only
 
 A spherical vesicle (2,562 vertices) and a stationary spherical particle (R_p = 0.3, 642
 vertices), u = 2, rho = 0.01, kappa_v = 0, particle outside and inside the vesicle, umbrella
@@ -223,12 +224,13 @@ def read_toml(path: Path) -> dict:
 
 
 def derived_sweep(side: str, outdir: Path, chi0: list[float] | None, steps: int | None, quick: bool,
-                  overrides: list[str] = ()) -> Path:
+                  overrides: list[str] = (), schemes: list[str] | None = None) -> Path:
     """The sweep file to run: the config itself, or a derived copy in the output folder
     (mesh paths made absolute; meshes for windows not in configs/paper/fig4/meshes are
-    written into the output folder). ``overrides``: "section.key=TOML value" for the base."""
+    written into the output folder). ``overrides``: "section.key=TOML value" for the base;
+    ``schemes``: the distance schemes to run (default: the config's three)."""
     src = CONFIGS / f"{side}.toml"
-    if not quick and chi0 is None and steps is None and not overrides:
+    if not quick and chi0 is None and steps is None and not overrides and schemes is None:
         return src
     import tomli_w
 
@@ -265,6 +267,8 @@ def derived_sweep(side: str, outdir: Path, chi0: list[float] | None, steps: int 
         paths.append(str(path))
     sweep["base"] = base
     sweep["zip"] = {"umbrella.chi0": windows, "vesicle.shape": paths}
+    if schemes is not None:
+        sweep["grid"]["adhesion.scheme"] = list(schemes)
     outdir.mkdir(parents=True, exist_ok=True)
     path = outdir / f"{side}.{'quick' if quick else 'derived'}.toml"
     path.write_text(f"# derived from {src.relative_to(ROOT)} by scripts/figure4.py; do not edit\n"
@@ -442,6 +446,8 @@ def main(argv=None) -> int:
     parser.add_argument("-o", "--outdir", type=Path, default=None)
     parser.add_argument("--chi0", type=float, nargs="+", default=None, help="override the windows")
     parser.add_argument("--steps", type=int, default=None, help="override the steps per window")
+    parser.add_argument("--schemes", nargs="+", choices=SCHEMES, default=None,
+                        help="run only these distance schemes (default: all three)")
     parser.add_argument("--analyze-only", action="store_true")
     parser.add_argument("--png", type=Path, default=None, help="also copy the figure here (e.g. docs/figure4.png)")
     parser.add_argument("--make-meshes", action="store_true", help="rewrite configs/paper/fig4/meshes and stop")
@@ -460,7 +466,8 @@ def main(argv=None) -> int:
     t0 = time.time()
     if not args.analyze_only:
         make_meshes(CHI0)  # a fresh clone has them; this only fills in missing ones
-        files = {side: derived_sweep(side, outdir, args.chi0, args.steps, args.quick, args.set) for side in SIDES}
+        files = {side: derived_sweep(side, outdir, args.chi0, args.steps, args.quick, args.set, args.schemes)
+                 for side in SIDES}
         run_sweeps(files, outdir, args.jobs)
     rows = collect(outdir)
     write_results(rows, outdir)

@@ -179,21 +179,43 @@ def weights(x, faces, area):
     return np.asarray(area, dtype=float) if isinstance(area, np.ndarray) else vertex_areas(x, faces, area)
 
 
+def surface_wall(x, particle_vertices, particle_faces, U, rho, wall_area):
+    """The surface wall, written out: wall_area U sum over the vertices inside (signed distance
+    s < 0, by the winding number) of (e^t - 1)^2 - t^2, t = -s / rho."""
+    s = signed_distances(x, particle_vertices, particle_faces)[0]
+    t = np.maximum(0.0, -s / rho)
+    return float(wall_area * U * np.sum((np.exp(t) - 1.0) ** 2 - t**2))
+
+
 def energy_vertex_to_vertex(x, faces, particle_vertices, particle_faces, U, rho, r_switch, r_cut, area="voronoi",
-                            edges=None, bond_sign="one_ring"):
-    """Bond lengths |x_i - X_j|, negative for a vertex inside the particle: by the winding
-    number (bond_sign="one_ring", whose one-ring closest point is meant to judge the side
-    exactly as the whole surface does), or by n_j . (x_i - X_j) < 0 ("vertex_normal")."""
+                            edges=None, bond_sign="surface_wall", wall_area=None):
+    """Bond lengths |x_i - X_j|, with bond_sign "surface_wall" plus the surface wall (weight
+    ``wall_area``, default the particle's area per vertex); "unsigned" the lengths alone;
+    negative for a vertex inside the particle by the winding number (bond_sign="one_ring",
+    whose one-ring closest point is meant to judge the side exactly as the whole surface
+    does), or by n_j . (x_i - X_j) < 0 ("vertex_normal")."""
     normals = vertex_pseudonormals(particle_vertices, particle_faces)
     d = np.full(len(x), np.inf)  # unbonded vertices feel nothing
     for i, j in mutual_nearest_bonds(x, particle_vertices):
         r = x[i] - particle_vertices[j]
-        if bond_sign == "one_ring":
+        if bond_sign in ("surface_wall", "unsigned"):
+            inside = False
+        elif bond_sign == "one_ring":
             inside = winding_numbers(x[i:i + 1], particle_vertices, particle_faces)[0] > 0.5
         else:
             inside = np.dot(r, normals[j]) < 0.0
         d[i] = -np.linalg.norm(r) if inside else np.linalg.norm(r)
-    return _energy(d, x, faces, area, edges, U, rho, r_switch, r_cut)
+    energy = _energy(d, x, faces, area, edges, U, rho, r_switch, r_cut)
+    if bond_sign == "surface_wall":
+        if wall_area is None:
+            wall_area = closed_mesh_area(particle_vertices, particle_faces) / len(particle_vertices)
+        energy += surface_wall(x, particle_vertices, particle_faces, U, rho, wall_area)
+    return energy
+
+
+def closed_mesh_area(vertices, faces):
+    t = vertices[faces]
+    return float(0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum())
 
 
 def energy_analytic_sphere(x, faces, centre, radius, U, rho, r_switch, r_cut, area="voronoi", edges=None):

@@ -148,9 +148,11 @@ def wrapped_vesicle(pverts, pfaces, rng, lo=-0.4 * CUTOFF, hi=1.2 * CUTOFF, sche
         x = base + jitter + offset[:, None] * normals
         if scheme == "surface":
             bad = unstable_for_surface(query, pfaces, x)
-        else:  # ... and the one-ring sign flips where the surface is crossed
-            bad = (unstable_for_vertices(x, pverts, pnormals, CUTOFF + 0.01)
-                   | (np.abs(query.signed_distance(x, exact=True)[0]) < 2 * DELTA))
+        else:  # ... the one-ring sign flips where the surface is crossed, and the surface wall
+            # has a kink inside where the closest feature switches
+            s = query.signed_distance(x, exact=True)[0]
+            bad = (unstable_for_vertices(x, pverts, pnormals, CUTOFF + 0.01) | (np.abs(s) < 2 * DELTA)
+                   | ((s < 0) & unstable_for_surface(query, pfaces, x)))
         if not bad.any():
             return x, np.asarray(mesh.faces, np.int64)
         offset[bad] = rng.uniform(lo, hi, bad.sum())
@@ -238,6 +240,9 @@ def test_energy_matches_naive_for_all_schemes_including_deep_inside_vertices(are
     models = {scheme: AdhesionModel(scheme, U=U, rho=RHO, cutoff=CUTOFF, body_vertices=V, faces=F, radius=0.25,
                                     **options)
               for scheme in ("vertex_to_surface", "vertex_to_vertex", "analytic_sphere")}
+    for sign in ("unsigned", "one_ring"):
+        models[f"vertex_to_vertex_{sign}"] = AdhesionModel("vertex_to_vertex", U=U, rho=RHO, cutoff=CUTOFF,
+                                                           body_vertices=V, faces=F, bond_sign=sign, **options)
     args = (U, RHO, R_SWITCH, CUTOFF, options.get("reference_areas", area))
     midpoints = edges_of(faces) if options.get("quadrature") == "edge_midpoints" else None
     references = {
@@ -245,10 +250,15 @@ def test_energy_matches_naive_for_all_schemes_including_deep_inside_vertices(are
         "vertex_to_vertex": lambda x: naive.energy_vertex_to_vertex(x, faces, V_lab, F, *args, edges=midpoints),
         "analytic_sphere": lambda x: naive.energy_analytic_sphere(x, faces, c, 0.25, *args, edges=midpoints),
     }
+    for sign in ("unsigned", "one_ring"):
+        references[f"vertex_to_vertex_{sign}"] = functools.partial(
+            lambda x, sign: naive.energy_vertex_to_vertex(x, faces, V_lab, F, *args, edges=midpoints,
+                                                          bond_sign=sign), sign=sign)
     # deep inside (|d| > r_c), checked after the plain wrap (their huge repulsion would hide
     # the rest): the centre, and a vertex 0.07 below the particle vertex at the centre of the
     # x = +0.2 face with no other vesicle vertex nearer to that particle vertex, so that
-    # vertex_to_vertex bonds it and widens its candidate set beyond r_c
+    # vertex_to_vertex with a signed bond bonds it and widens its candidate set beyond r_c; the
+    # surface wall pushes both out
     deep = x_body.copy()
     face_centre = np.array([0.2, 0.0, 0.0])
     deep[np.linalg.norm(deep - face_centre, axis=1) < 0.08] += [0.1, 0.0, 0.0]
@@ -264,8 +274,13 @@ def test_energy_matches_naive_for_all_schemes_including_deep_inside_vertices(are
     dist = {scheme: evaluate(model, x, faces, c, q)[2] for scheme, model in models.items()}
     assert dist["vertex_to_surface"][0] < -CUTOFF
     assert dist["vertex_to_surface"][1] == pytest.approx(-0.07, abs=1e-12)
-    assert dist["vertex_to_vertex"][1] == pytest.approx(-0.07, abs=1e-12)  # bonded
-    assert np.isinf(dist["vertex_to_vertex"][0])  # not a mutual nearest pair: no bond, no force
+    assert dist["vertex_to_vertex_one_ring"][1] == pytest.approx(-0.07, abs=1e-12)  # bonded
+    assert np.isinf(dist["vertex_to_vertex_one_ring"][0])  # not a mutual nearest pair: no bond, no force
+    assert np.all(np.isinf(dist["vertex_to_vertex"][:2]))  # bonds at their length: 0.07 > r_c
+    wall = {points is deep: evaluate(models["vertex_to_vertex"], to_lab(points, c, q), faces, c, q)[0].energy_wall
+            for points in (x_body, deep)}
+    # the centre alone, 0.15 deep (t = 15): a_w U ((e^15 - 1)^2 - 225) > 1e13 a_w U
+    assert wall[True] > 1e13 * U * models["vertex_to_vertex"].wall_area > 1e3 * wall[False] > 0.0
     assert dist["analytic_sphere"][0] == pytest.approx(-0.25)
 
 
@@ -313,7 +328,8 @@ def test_one_ring_sign_keeps_a_membrane_lying_on_the_particle_outside():
     # a membrane 0.006 inside the sphere's faces is inside
     inner = 0.98 * 0.3 * keep
     assert np.all(naive.winding_numbers(inner, V, F) > 0.5)
-    model = AdhesionModel("vertex_to_vertex", U=U, rho=RHO, cutoff=CUTOFF, body_vertices=V, faces=F)
+    model = AdhesionModel("vertex_to_vertex", U=U, rho=RHO, cutoff=CUTOFF, body_vertices=V, faces=F,
+                          bond_sign="one_ring")
     d_in = evaluate(model, inner, faces, c, q)[2]
     assert np.isfinite(d_in).sum() > 150 and np.all(d_in[np.isfinite(d_in)] < 0)
 
@@ -328,6 +344,8 @@ CASES = {
     "surface_box_umbrella": ("vertex_to_surface", box, {"umbrella_k": 0.3, "umbrella_chi0": 0.6}),
     "vertex_icosphere": ("vertex_to_vertex", icosphere, {}),
     "vertex_box_umbrella": ("vertex_to_vertex", box, {"umbrella_k": 0.3, "umbrella_chi0": 0.1}),
+    "vertex_icosphere_unsigned": ("vertex_to_vertex", icosphere, {"bond_sign": "unsigned"}),
+    "vertex_icosphere_one_ring": ("vertex_to_vertex", icosphere, {"bond_sign": "one_ring"}),
     "sphere": ("analytic_sphere", icosphere, {}),
     "sphere_umbrella": ("analytic_sphere", icosphere, {"umbrella_k": 0.2, "umbrella_chi0": 0.4}),
 }
@@ -361,8 +379,10 @@ def test_forces_are_the_exact_gradient(name, area):
     vf = csr(faces, len(x))  # as the Simulation calls it (the full face scan: test_face_csr_...)
     result, forces, dist, _ = evaluate(model, x, faces, c, q, vf)
     assert result.contact_vertices > 20
-    if CASES[name][2]:
+    if "umbrella_k" in CASES[name][2]:
         assert result.energy_umbrella > 0.0
+    if getattr(model, "bond_sign", None) == "surface_wall" and model.scheme == "vertex_to_vertex":
+        assert result.energy_wall > 1e-3 * abs(result.energy)  # vertices inside: the wall is tested too
     # vertices: every component of 250 vertices, contacts, their neighbours and far ones
     chosen = np.random.default_rng(0).choice(len(x), 250, replace=False)
     fd = np.zeros((len(chosen), 3))
@@ -418,12 +438,26 @@ def test_umbrella_rescales_every_adhesion_force(name, area):
                                                                   if area.startswith("reference") else {})))
     biased, f_biased, _, _ = evaluate(model, x, faces, c, q)
     base, f_base, _, _ = evaluate(plain, x, faces, c, q)
-    chi = base.energy / (-U * plain.particle_area)
+    # vertex_to_vertex's surface wall is outside chi and the bias: its forces are those of the
+    # plain model less those of the same bonds without the wall
+    f_wall, p_wall = np.zeros_like(x), np.zeros(3)
+    if model.scheme == "vertex_to_vertex":
+        assert model.bond_sign == "surface_wall" and base.energy_wall > 0.0
+        bonds = AdhesionModel(model.scheme, U=U, rho=RHO, cutoff=CUTOFF, body_vertices=V, faces=F,
+                              bond_sign="unsigned", **dict(model_options(area, len(x)), **(
+                                  {"reference_areas": model._fixed_area} if area.startswith("reference") else {})))
+        unsigned, f_unsigned, _, _ = evaluate(bonds, x, faces, c, q)
+        assert base.energy - base.energy_wall == pytest.approx(unsigned.energy, rel=1e-13)
+        f_wall, p_wall = f_base - f_unsigned, base.force_on_particle - unsigned.force_on_particle
+        assert np.abs(f_wall).max() > 1e-3 * np.abs(f_base).max()
+    chi = (base.energy - base.energy_wall) / (-U * plain.particle_area)
     assert biased.wrapping_fraction == pytest.approx(chi, rel=1e-14)
     assert biased.energy_umbrella == pytest.approx(0.5 * model.umbrella_k * (chi - model.umbrella_chi0) ** 2)
     factor = 1.0 - model.umbrella_k * (chi - model.umbrella_chi0) / (U * plain.particle_area)
-    np.testing.assert_allclose(f_biased, factor * f_base, rtol=1e-12, atol=1e-12 * np.abs(f_base).max())
-    np.testing.assert_allclose(biased.force_on_particle, factor * base.force_on_particle, rtol=1e-12)
+    np.testing.assert_allclose(f_biased, factor * (f_base - f_wall) + f_wall, rtol=1e-12,
+                               atol=1e-12 * np.abs(f_base).max())
+    np.testing.assert_allclose(biased.force_on_particle, factor * (base.force_on_particle - p_wall) + p_wall,
+                               rtol=1e-12, atol=1e-12 * np.abs(base.force_on_particle).max())
 
 
 # --- conservation laws ------------------------------------------------------------------------
@@ -473,7 +507,7 @@ def test_adhesion_weights_the_local_constraints_vertex_area(area):
     assert abs(float(w @ other) / result.energy - 1.0) > 1e-3  # the two definitions differ here
 
 
-@pytest.mark.parametrize("name", ["surface_box", "vertex_icosphere", "sphere"])
+@pytest.mark.parametrize("name", ["surface_box", "vertex_icosphere_unsigned", "sphere"])
 def test_reference_areas_weigh_each_vertex_by_its_fixed_area_and_move_only_contacts(name):
     """area="reference" with the vertex sum: E_adh = sum_i W(d_i) a_i with the given a_i,
     whatever the mesh does: the forces act on the contacts only (no dA_i/dx term pulling on

@@ -90,7 +90,7 @@ BAD = [
     ("[particle]\nshape = \"cube\"\nradius = 0.3\n", "particle.radius", "unknown key"),
     ("[adhesion]\nscheme = \"analytic_sphere\"\n", "adhesion.scheme", "particle.shape = 'sphere'"),
     ("[adhesion]\ncutoff = \"large\"\n", "adhesion.cutoff", "expected one of auto"),
-    ("[adhesion]\nbond_sign = \"normal\"\n", "adhesion.bond_sign", "expected one of one_ring"),
+    ("[adhesion]\nbond_sign = \"normal\"\n", "adhesion.bond_sign", "expected one of surface_wall"),
     ("[umbrella]\nk = -1\n", "umbrella.k", ">= 0"),
     ("[run]\nstop_at_chi = -0.5\n", "run.stop_at_chi", ">= 0"),
     ("[thermal]\nkT = -0.1\n", "thermal.kT", ">= 0"),

@@ -42,7 +42,7 @@ PARTICLE_SHAPES = tuple(PARTICLE_DEFAULTS)
 SCHEMES = ("vertex_to_surface", "vertex_to_vertex", "analytic_sphere")
 VERTEX_AREAS = ("reference", "voronoi", "barycentric")  # adhesion vertex weight A_i (docs/adhesion.md)
 QUADRATURES = ("auto", "edge_midpoints", "vertices")  # adhesion quadrature (docs/adhesion.md)
-BOND_SIGNS = ("one_ring", "vertex_normal")  # vertex_to_vertex inside test (docs/adhesion.md)
+BOND_SIGNS = ("surface_wall", "unsigned", "one_ring", "vertex_normal")  # vertex_to_vertex bonds (docs/adhesion.md)
 SITES = ("north_pole", "south_pole", "waist", "dimple")
 ORIENTATIONS = ("corner", "face", "edge", "tip", "side", "rim", "concave", "convex", "identity")
 SHAPE_ORIENTATIONS = {
@@ -198,7 +198,7 @@ class AdhesionConfig:
     cutoff: float | str = "auto"
     vertex_area: str = "reference"
     quadrature: str = "auto"
-    bond_sign: str = "one_ring"
+    bond_sign: str = "surface_wall"
 
 
 @dataclass(frozen=True)

@@ -63,7 +63,7 @@ KEYS: dict[str, tuple[str, str, str]] = {
     "adhesion.cutoff": ("l0", "auto or > 0", "cutoff r_c (auto: max(0.05, 1.5 mean edge))"),
     "adhesion.vertex_area": ("", ", ".join(C.VERTEX_AREAS), "adhesion vertex weight A_i"),
     "adhesion.quadrature": ("", ", ".join(C.QUADRATURES), "adhesion quadrature"),
-    "adhesion.bond_sign": ("", ", ".join(C.BOND_SIGNS), "vertex_to_vertex inside test"),
+    "adhesion.bond_sign": ("", ", ".join(C.BOND_SIGNS), "vertex_to_vertex bond distance and inside test"),
     "umbrella.k": ("E0", ">= 0", "harmonic bias 0.5 k (chi - chi0)^2"),
     "umbrella.chi0": ("", "[0, 1.5]", "the bias's target chi"),
     "thermal.kT": ("E0", ">= 0", "temperature (0: deterministic)"),

@@ -765,7 +765,9 @@ def adhesion_flip_terms(adhesion, vertices: np.ndarray, topology: Topology, cent
     extra = {"edges": t.edges} if midpoints else {}
     res = adhesion.energy_forces(x, t.faces, centre, quaternion, np.zeros_like(x), dist, np.empty_like(x),
                                  vertex_faces=(t.vf_ptr, t.vf_idx), **extra)
-    out = {"adhesion_area": area, "adhesion_energy": float(res.energy)}
+    # the flips change the bonds' energy only (vertex_to_vertex's surface wall weighs each
+    # vertex by a fixed area), and chi is that energy's
+    out = {"adhesion_area": area, "adhesion_energy": float(res.energy - res.energy_wall)}
     if area == "reference":
         out["adhesion_midpoints"] = (dist, adhesion._fixed_area, adhesion.U, adhesion.rho, adhesion.r_switch,
                                      adhesion.cutoff)

@@ -162,10 +162,12 @@ class Simulation:
                                           radius=radius, umbrella_k=case.umbrella.k,
                                           umbrella_chi0=case.umbrella.chi0, area=adh.vertex_area,
                                           reference_areas=self.reference_areas, quadrature=adh.quadrature,
-                                          bond_sign=adh.bond_sign,
+                                          bond_sign=adh.bond_sign, wall_area=self.reference_areas.mean(),
                                           surface=cached_mesh_query(self.particle_body, self.particle_faces,
                                                                     self.cutoff)
-                                          if adh.scheme == "vertex_to_surface" else None)
+                                          if adh.scheme == "vertex_to_surface" or (
+                                              adh.scheme == "vertex_to_vertex" and adh.bond_sign == "surface_wall")
+                                          else None)
         self.particle_area = area_p
         # membrane.drag = "per_area": vertex i has mass m s_i and drag gamma s_i, s_i = a_i0 / (A_t / N_case),
         # so a refined zone keeps the mass and drag per area of the mesh it refines; integrated as

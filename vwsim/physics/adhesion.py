@@ -39,6 +39,15 @@ F_p,i this equals sum_i (x_i - c) x F_p,i = -dE/d(theta) for a rotation by theta
 lab axis. The area terms sum to zero force and zero torque (areas are invariant under rigid
 motions), so sum_i F_i + F_p = 0 and sum_i x_i x F_i + c x F_p + tau = 0.
 
+vertex_to_vertex reads d_i as the length |x_i - X_j| of its bond (adhesion.bond_sign =
+"surface_wall", the default, and "unsigned"), so E_adh is continuous in x between bond
+reassignments; with "surface_wall" a vertex inside the particle (signed surface distance
+s_i < 0, the vertex_to_surface query) also feels the wall E_wall = a_w U sum_i phi(-s_i / rho),
+phi(t) = (e^t - 1)^2 - t^2 (C2 at the surface, the Morse wall inside), a_w a fixed area per
+vertex; E_wall is part of E_adh but not of chi nor of the umbrella. The signed readings
+("one_ring", "vertex_normal") give a bond d = -|x_i - X_j| inside, which jumps where a bonded
+vertex crosses the surface (docs/adhesion.md).
+
 Umbrella bias on the wrapping fraction chi = E_adh / (-U A_p) (A_p the particle area):
 E_umb = k/2 (chi - chi0)^2, whose gradient is k (chi - chi0) (-1/(U A_p)) grad E_adh: every
 adhesion force (vertex and particle, and the torque) is scaled by 1 - k (chi - chi0)/(U A_p).
@@ -50,6 +59,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from vwsim._numba import jit
@@ -440,6 +450,23 @@ def _vertex_to_surface(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb
                    r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest)
 
 
+# vertex_to_vertex: how a bond's distance is read (adhesion.bond_sign, BOND_SIGNS' order)
+BOND_SURFACE_WALL, BOND_UNSIGNED, BOND_ONE_RING, BOND_VERTEX_NORMAL = (
+    BOND_SIGNS.index(name) for name in ("surface_wall", "unsigned", "one_ring", "vertex_normal"))
+
+
+@jit
+def _wall(t):
+    """phi(t) = (e^t - 1)^2 - t^2 and dphi/dt, t = -d / rho >= 0 the depth inside the particle.
+
+    (e^t - 1)^2 = (V(d) + U) / U is the Morse potential's own repulsive wall; the t^2 taken
+    off makes phi start as t^3 (phi = phi' = phi'' = 0 at the surface), so that the wall is
+    C2 in d and vanishes outside. phi = (e^t - 1 - t)(e^t - 1 + t) >= 0.
+    """
+    e = math.exp(t)
+    return (e - 1.0) ** 2 - t * t, 2.0 * (e - 1.0) * e - 2.0 * t
+
+
 @jit
 def _bond_inside(px, py, pz, j, pverts, pnormals, one_ring, ptri, pfeat, pvf_ptr, pvf_idx):
     """Is body-frame point p inside the particle, judged from its bonded particle vertex j?
@@ -466,16 +493,25 @@ def _bond_inside(px, py, pz, j, pverts, pnormals, one_ring, ptri, pfeat, pvf_ptr
 @jit
 def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, c, R, sphere_centre,
                       sphere_radius, pverts, pnormals,
-                      one_ring, ptri, pfeat, pvf_ptr, pvf_idx, origin, h, shape, start, items, U, rho, r_s, r_c, umb_k,
+                      mode, ptri, pfeat, pvf_ptr, pvf_idx, origin, h, shape, start, items, tri, tri_centre, tri_radius,
+                      normals, planes, near_origin, near_h, near_shape, near_start, near_items, near_side, w_origin,
+                      w_h, w_shape, w_start, w_items, wall_area, U, rho, r_s, r_c, umb_k,
                       umb_chi0, area_p, forces, dist, closest):
-    """Mutual-nearest vertex bonds (paper's Appendix), re-identified at every call; the sign
-    of d from _bond_inside.
+    """Mutual-nearest vertex bonds (paper's Appendix), re-identified at every call, read by
+    ``mode`` (BOND_*): at their length d = |x - X_j| (BOND_SURFACE_WALL, BOND_UNSIGNED), or
+    signed by _bond_inside (BOND_ONE_RING, BOND_VERTEX_NORMAL). BOND_SURFACE_WALL adds the wall
+    E_wall = wall_area U sum_i phi(-s_i / rho) (_wall) over the vertices at a signed distance
+    s_i < 0 from the particle surface (the mesh query tri ... w_items, as vertex_to_surface's),
+    outside E_adh's wrapping fraction and the umbrella. Returns (E_adh of the bonds, E_umb,
+    contacts, F_p, tau, E_wall), F_p and tau with the wall's reactions.
 
     Candidates are the vesicle vertices whose nearest particle vertex is within
-    D = max(r_c, the longest bond of a vertex inside); every bond with d < r_c is then the
-    same as over all vertices (see docs/adhesion.md).
+    D = max(r_c, the longest bond of a vertex inside) (signed; D = r_c unsigned); every bond
+    with d < r_c is then the same as over all vertices (see docs/adhesion.md).
     """
     nv = x.shape[0]
+    signed = mode == BOND_ONE_RING or mode == BOND_VERTEX_NORMAL
+    one_ring = mode == BOND_ONE_RING
     lab_centre = _to_lab(sphere_centre, c, R)
     near = np.empty(nv, dtype=np.int64)
     n_near = _cull(x, lab_centre, sphere_radius + r_c, dist, closest, near)
@@ -488,6 +524,9 @@ def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_
     reach = r_c
     for m in range(n_near):
         r, j = nearest_point(body[m, 0], body[m, 1], body[m, 2], r_c, pverts, origin, h, shape, start, items)
+        if j < 0 and not signed:  # unsigned: a bond longer than r_c adds nothing
+            nearest[m], bond[m] = -1, np.inf
+            continue
         if j < 0:  # nothing within r_c: only a vertex inside can still matter
             if ((body[m, 0] - sphere_centre[0]) ** 2 + (body[m, 1] - sphere_centre[1]) ** 2
                     + (body[m, 2] - sphere_centre[2]) ** 2) > sphere_radius * sphere_radius:
@@ -536,16 +575,53 @@ def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_
         if reverse[j] == -2:
             reverse[j] = members[nearest_point(pverts[j, 0], pverts[j, 1], pverts[j, 2], np.inf, pts, origin, h,
                                                shape, s_start, s_items)[1]]
-        if reverse[j] == m:  # a bond: d = -|x - X_j| inside, +|x - X_j| outside
-            if inside[m] < 0:
+        if reverse[j] == m:  # a bond: d = |x - X_j|, signed: -|x - X_j| inside
+            if signed and inside[m] < 0:
                 inside[m] = _bond_inside(body[m, 0], body[m, 1], body[m, 2], j, pverts, pnormals, one_ring, ptri,
                                          pfeat, pvf_ptr, pvf_idx)
             d_near[m] = -bond[m] if inside[m] == 1 else bond[m]
             q_body[m, 0], q_body[m, 1], q_body[m, 2] = pverts[j, 0], pverts[j, 1], pverts[j, 2]
             n_body[m, 0], n_body[m, 1], n_body[m, 2] = pnormals[j, 0], pnormals[j, 1], pnormals[j, 2]
-    return _finish(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body,
-                   n_body, c, R, U, rho,
-                   r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest)
+    energy, energy_umb, n_contact, force_p, torque = _finish(
+        x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, near, n_near, d_near, body, q_body, n_body, c,
+        R, U, rho, r_s, r_c, umb_k, umb_chi0, area_p, forces, dist, closest)
+    energy_wall = 0.0
+    if mode == BOND_SURFACE_WALL:
+        # the surface's signed distance s of every near vertex (exact inside, however deep)
+        s_near = np.empty(n_near)
+        c_body = np.empty((n_near, 3))
+        face = np.empty(n_near, dtype=np.int64)
+        feat = np.empty(n_near, dtype=np.int64)
+        cutoff_signed_distances(body, tri, tri_centre, tri_radius, normals, planes, near_origin, near_h, near_shape,
+                                near_start, near_items, near_side, w_origin, w_h, w_shape, w_start, w_items, r_c,
+                                s_near, c_body, face, feat)
+        # E_wall = wall_area U phi(-s / rho): dE/ds = -wall_area U phi' / rho, so the force is
+        # f = -(dE/ds) grad s with grad s = R (x_b - C) / s, the reaction -f at C; as
+        # _apply_distance_forces takes them: slope = -dE/ds / s per unit of R (x_b - C)
+        walled = np.empty(n_near, dtype=np.int64)
+        direction = np.empty((n_near, 3))
+        slope = np.empty(nv)
+        reaction = np.empty((nv, 3))
+        n_in = 0
+        for m in range(n_near):
+            sd = s_near[m]
+            if not sd < 0.0:
+                continue
+            phi, dphi = _wall(-sd / rho)
+            energy_wall += wall_area * U * phi
+            i = near[m]
+            slope[i] = -wall_area * U * dphi / (rho * sd)
+            bx, by, bz = body[m, 0] - c_body[m, 0], body[m, 1] - c_body[m, 1], body[m, 2] - c_body[m, 2]
+            for k in range(3):
+                direction[n_in, k] = R[k, 0] * bx + R[k, 1] * by + R[k, 2] * bz
+                reaction[i, k] = c[k] + R[k, 0] * c_body[m, 0] + R[k, 1] * c_body[m, 1] + R[k, 2] * c_body[m, 2]
+            walled[n_in] = i
+            n_in += 1
+        wall_p, wall_torque = _apply_distance_forces(walled, direction, n_in, slope, reaction, c, forces)
+        for k in range(3):
+            force_p[k] += wall_p[k]
+            torque[k] += wall_torque[k]
+    return energy, energy_umb, n_contact, force_p, torque, energy_wall
 
 
 @jit
@@ -587,6 +663,16 @@ class AdhesionResult:
     contact_vertices: int       # vertices with d_i < r_c
     force_on_particle: np.ndarray   # (3,) F_p = -dE/dc (umbrella included)
     torque_on_particle: np.ndarray  # (3,) tau = sum (C_i - c) x F_p,i (umbrella included)
+    energy_wall: float = 0.0        # the part of E_adh that is the surface wall (vertex_to_vertex,
+    #                                 bond_sign="surface_wall"); chi counts the rest
+
+
+def _no_wall_query():
+    """Empty stand-ins, of the kernel's types, for TriangleMeshQuery.kernel_args (no wall)."""
+    f, i = np.float64, np.int64
+    grid = (np.zeros(3), 1.0, np.ones(3, dtype=i), np.zeros(2, dtype=i), np.empty(0, dtype=i))
+    return (np.empty((0, 3, 3)), np.empty((0, 3)), np.empty(0, dtype=f), np.empty((0, 7, 3)), np.empty((0, 4, 4)),
+            *grid, np.empty(0, dtype=np.int8), *grid)
 
 
 def neighbour_csr(edges: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
@@ -641,18 +727,26 @@ class AdhesionModel:
         _assemble_midpoints), "vertices" (the paper's sum_i W(d_i) A_i) or "auto" (default:
         edge_midpoints with area="reference", vertices otherwise). With edge_midpoints,
         energy_forces needs the vesicle's ``edges``.
-    bond_sign : vertex_to_vertex only: how a bonded vertex is judged inside the particle.
-        "one_ring" (default): by the closest point on the faces around its particle vertex X_j
-        and that feature's pseudonormal; "vertex_normal": by n_j . (x - X_j) < 0, the
-        literal reading, which misjudges points lying on the faces next to X_j
-        (docs/adhesion.md, "vertex_to_vertex").
+    bond_sign : vertex_to_vertex only: how a bond's distance is read (docs/adhesion.md,
+        "vertex_to_vertex"). "surface_wall" (default): d = |x - X_j|, the bond's length, and a
+        vertex inside the particle (signed surface distance s < 0, the vertex_to_surface query)
+        is pushed out by the smooth wall wall_area U phi(-s / rho) (see _wall), part of E_adh
+        but not of chi nor of the umbrella; "unsigned": the length alone, nothing inside;
+        "one_ring" and "vertex_normal": -|x - X_j| for a vertex judged inside, by the closest
+        point on the faces around X_j or by n_j . (x - X_j) < 0: E jumps where a bonded vertex
+        crosses the surface.
+    wall_area : the wall's weight per vertex (L^2, > 0; bond_sign="surface_wall"); default the
+        particle's area per particle vertex (the Simulation passes the vesicle's A_t / N_v).
     """
 
     def __init__(self, scheme, *, U, rho, cutoff, body_vertices=None, faces=None, radius=None,
                  r_switch=None, umbrella_k=0.0, umbrella_chi0=0.5, cell_size=None, area="voronoi",
-                 reference_areas=None, quadrature="auto", surface=None, bond_sign="one_ring"):
+                 reference_areas=None, quadrature="auto", surface=None, bond_sign="surface_wall", wall_area=None):
         if scheme not in SCHEMES:
             raise ConfigError("adhesion.scheme", f"must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+        # the mesh kernels call the parallel surface query: loaded from numba's disk cache before
+        # numba's thread pool had started, they segfaulted (set_num_threads starts it)
+        numba.set_num_threads(numba.get_num_threads())
         if bond_sign not in BOND_SIGNS:
             raise ConfigError("adhesion.bond_sign", f"must be one of {', '.join(BOND_SIGNS)}, got {bond_sign!r}")
         self.bond_sign = bond_sign
@@ -713,6 +807,16 @@ class AdhesionModel:
         else:
             self.particle_area = float(closed_mesh_areas(pverts, pfaces).sum())
             self.sphere_centre, self.sphere_radius = bounding_sphere(pverts)
+            self.wall_area = self.particle_area / len(pverts) if wall_area is None else _positive(
+                "adhesion.wall_area", wall_area)
+            if bond_sign == "surface_wall":  # the wall needs the surface's signed distance
+                if surface is None:
+                    surface = build_mesh_query(pverts, pfaces, self.cutoff, cell_size)
+                elif surface.cutoff != self.cutoff or surface.tri.shape != (len(pfaces), 3, 3):
+                    raise ValueError("surface was built for another mesh or cutoff")
+                self._wall_query = surface.kernel_args()
+            else:  # unused: empty arrays of the kernel's types
+                self._wall_query = _no_wall_query()
             self.body_vertices = pverts
             self.vertex_normals = vertex_pseudonormals(pverts, pfaces)
             topo = build_topology(pfaces, len(pverts), source="particle mesh")  # faces around each vertex
@@ -800,9 +904,12 @@ class AdhesionModel:
                                      *self.surface.kernel_args(), *args)
         elif self.scheme == "vertex_to_vertex":
             g = self.vertex_grid
-            out = _vertex_to_vertex(*mesh, c, quat_to_matrix(q), self.sphere_centre, self.sphere_radius,
-                                    self.body_vertices, self.vertex_normals, self.bond_sign == "one_ring",
-                                    *self._one_ring, g.origin, g.cell_size, g.shape, g.start, g.items, *args)
+            energy, energy_umb, n_contact, force_p, torque, energy_wall = _vertex_to_vertex(
+                *mesh, c, quat_to_matrix(q), self.sphere_centre, self.sphere_radius, self.body_vertices,
+                self.vertex_normals, BOND_SIGNS.index(self.bond_sign), *self._one_ring, g.origin, g.cell_size,
+                g.shape, g.start, g.items, *self._wall_query, self.wall_area, *args)
+            return AdhesionResult(energy + energy_wall, energy_umb, energy / (-self.U * self.particle_area),
+                                  int(n_contact), force_p, torque, energy_wall)
         else:
             out = _analytic_sphere(*mesh, c, self.radius, *args)
         energy, energy_umb, n_contact, force_p, torque = out
