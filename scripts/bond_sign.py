@@ -2,6 +2,7 @@
 
     .venv/bin/python scripts/bond_sign.py [--chi0 0.2 0.6]   # the starting meshes
     .venv/bin/python scripts/bond_sign.py --profile          # one vertex through a face
+    .venv/bin/python scripts/bond_sign.py --inside RUN [RUN ...]  # penetration at a run's end
 
 Starting meshes: for each pre-wrapped window mesh (configs/paper/fig4/meshes) and the
 642-vertex R = 0.3 sphere particle, prints the bonds, how many are read as inside (d < 0),
@@ -15,6 +16,10 @@ continuous over a band of width rho inside the surface, d = |x - X_j| sigma(s), 
 step from +1 at s = 0 to -1 at s = -rho; and a side test with hysteresis (inside below
 s = -h, outside above s = 0; h = rho / 2), whose energy depends on the path: printed for the
 way in.
+
+--inside: for each run folder (a Figure 4 window), the vesicle vertices of its checkpoint that
+lie inside the particle mesh (signed distance < 0), the deepest of them, and the surface wall's
+energy there.
 """
 import argparse
 import math
@@ -97,12 +102,30 @@ def profile():
         print(f"{h:+.4f} {s:+.4f}  {r:.4f}  " + "  ".join(f"{e:13.3f}" for e in row) + f"  {band:10.3f}  {hyst:12.3f}")
 
 
+def inside(runs):
+    from vwsim.io.checkpoint import read_checkpoint
+
+    pv, pf = particle()
+    query = build_mesh_query(pv, pf, CUTOFF)
+    print("run                                      step    inside  deepest  E_wall (A_t/N_v U sum phi)")
+    for run in runs:
+        arrays, attrs = read_checkpoint(Path(run) / "checkpoint.h5")
+        x = np.ascontiguousarray(arrays["x"] - arrays["c"].reshape(-1)[:3])  # the particle is not rotated
+        s = query.signed_distance(x, exact=True)[0]
+        t = np.maximum(0.0, -s / RHO)
+        wall = AREA * U * float(np.sum((np.exp(t) - 1.0) ** 2 - t * t))
+        print(f"{Path(run).name[-40:]:40s} {attrs['step']:7d} {int(np.sum(s < 0)):6d}  {s.min():+.4f}  {wall:.1e}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--chi0", type=float, nargs="+", default=[0.2, 0.6])
     parser.add_argument("--profile", action="store_true", help="one vertex through a face, every reading")
+    parser.add_argument("--inside", nargs="+", metavar="RUN", help="vertices inside the particle at a run's end")
     args = parser.parse_args()
-    if args.profile:
+    if args.inside:
+        inside(args.inside)
+    elif args.profile:
         profile()
     else:
         meshes(args.chi0)

@@ -388,7 +388,33 @@ def write_results(rows: list[dict], outdir: Path) -> None:
             f"{'yes' if r['settled'] else '**no**'} | {'yes' if r['steady'] else 'no'} ({r['chi_drift']:+.3f}) | "
             f"{r['E_bend']:.4f} | {r['E_total']:.4f} | {r['E_adh']:.4f} | {r['E_loc_tether']:.4f} | "
             f"{r['reduced_volume']:.3f} | {r['min_angle_deg']:.1f} | {r['t']:.0f} | {r['status']} |")
+    lines += ["", *ideal_comparison(rows)]
     (outdir / "table.md").write_text("\n".join(lines) + "\n")
+
+
+def ideal_comparison(rows: list[dict]) -> list[str]:
+    """Each mesh scheme's E_bend and E_total against the ideal sphere's at the same <chi> (the
+    analytic_sphere windows of that side, interpolated linearly in <chi>; none outside their
+    range), as a markdown table."""
+    lines = ["| side | scheme | chi0 | <chi> | E_bend | ideal E_bend | ratio | E_total | ideal E_total | ratio |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for side in SIDES:
+        ideal = sorted((r for r in rows if r["side"] == side and r["scheme"] == "analytic_sphere"
+                        and not math.isnan(r["chi"])), key=lambda r: r["chi"])
+        if len(ideal) < 2:
+            continue
+        x = np.array([r["chi"] for r in ideal])
+        for r in rows:
+            if r["side"] != side or r["scheme"] == "analytic_sphere" or math.isnan(r["chi"]):
+                continue
+            if not x[0] <= r["chi"] <= x[-1]:
+                continue
+            bend = float(np.interp(r["chi"], x, [q["E_bend"] for q in ideal]))
+            total = float(np.interp(r["chi"], x, [q["E_total"] for q in ideal]))
+            lines.append(f"| {side} | {r['scheme']} | {r['chi0']:.2f} | {r['chi']:.3f} | {r['E_bend']:.4f} | "
+                         f"{bend:.4f} | {r['E_bend'] / bend:.3f} | {r['E_total']:.4f} | {total:.4f} | "
+                         f"{r['E_total'] / total:.3f} |")
+    return lines
 
 
 def plot(rows: list[dict], path: Path, title: str) -> None:
