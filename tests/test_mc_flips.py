@@ -158,6 +158,41 @@ def test_energy_change_includes_adhesion_and_umbrella(area):
     assert abs(with_adh - without) > 1e-6
 
 
+def test_energy_change_with_the_vertex_to_vertex_surface_wall():
+    """vertex_to_vertex with the surface wall, Voronoi weights and the umbrella, the vesicle's
+    pole 0.06 inside a meshed particle: a flip leaves the wall unchanged (fixed weights, the
+    positions stay), and the umbrella acts on chi of the bonds alone, so the flip terms carry
+    E_adh less the wall; dE against the full energy difference, wall included."""
+    x, topo = jittered_sphere(2, 0.1, seed=4)
+    model = stiff_model(x, topo)
+    centre, q = np.array([0.0, 0.0, 1.0 + 0.3 - 0.06]), np.array([1.0, 0.0, 0.0, 0.0])
+    m = trimesh.creation.icosphere(2, 0.3)
+    adh = AdhesionModel("vertex_to_vertex", U=2.0, rho=0.1, cutoff=0.5, body_vertices=np.asarray(m.vertices),
+                        faces=np.asarray(m.faces, np.int64), umbrella_k=40.0, umbrella_chi0=0.1, area="voronoi",
+                        wall_area=0.5)
+
+    def adhesion(t):
+        return adh.energy_forces(x, t.faces, centre, q, np.zeros_like(x))
+
+    res = adhesion(topo)
+    assert res.energy_wall > 0.005 * abs(res.energy) and res.energy_umbrella > 0.0
+    terms = adhesion_flip_terms(adh, x, topo, centre, q)
+    assert terms["adhesion_energy"] == pytest.approx(res.energy - res.energy_wall, rel=1e-12)
+    w = terms["adhesion_weight"]
+    touching = np.nonzero((w[topo.edges] != 0).any(axis=1))[0]
+    assert len(touching) >= 10
+    n, _, largest = check_local_against_full(
+        x, topo, model, touching, full_energy=lambda t: membrane_energy(model, x, t) + adhesion(t).energy
+        + adhesion(t).energy_umbrella, adhesion_energy_of=lambda t: adhesion(t).energy - adhesion(t).energy_wall,
+        **terms)
+    assert n >= 0.95 * len(touching) and largest > 1e-6
+    # with the wall counted in chi the umbrella's change would be another
+    e = int(touching[0])
+    wrong = dict(terms, adhesion_energy=res.energy)
+    assert abs(flip_energy_change(x, topo, model, e, **OPEN, **terms)[1]
+               - flip_energy_change(x, topo, model, e, **OPEN, **wrong)[1]) > 1e-6
+
+
 def test_reference_areas_at_the_vertices_change_nothing():
     """Fixed per-vertex adhesion areas ("reference") with the vertex quadrature: a flip
     changes no distance and no area, so no adhesion terms. No model: none either. A model

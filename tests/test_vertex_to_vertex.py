@@ -118,7 +118,7 @@ def test_bonds_on_the_faces_keep_a_residual_length():
         assert res.energy_wall == 0.0
 
 
-@pytest.mark.slow  # 50,000 steps of a 2,562-vertex vesicle, about a minute
+@pytest.mark.slow  # 50,000 steps of a 2,562-vertex vesicle, 33 s
 @pytest.mark.timeout(1800)
 def test_a_damped_wrapped_start_holds_for_50_time_units(tmp_path):
     """Figure 4's outside chi0 = 0.4 window (its constructed wrapped start, k = 24) with
