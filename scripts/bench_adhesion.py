@@ -93,6 +93,7 @@ def main():
     parser.add_argument("--areas", nargs="+", default=["reference", "voronoi", "barycentric"],
                         help="reference: fixed vertex areas with the edge-midpoint quadrature (the default of a run)")
     parser.add_argument("--no-scan", action="store_true", help="time only the CSR call")
+    parser.add_argument("--bond-sign", default="surface_wall", help="vertex_to_vertex's adhesion.bond_sign")
     parser.add_argument("--threads", type=int, default=None,
                         help="numba threads (default NUMBA_NUM_THREADS); the surface query uses 2 above 256 points")
     args = parser.parse_args()
@@ -118,7 +119,8 @@ def main():
                 t0 = time.perf_counter()
                 fixed = np.full(len(x), 4 * np.pi / len(x)) if area == "reference" else None
                 model = AdhesionModel(scheme, U=1.0, rho=0.01, cutoff=cutoff, body_vertices=pv, faces=pf,
-                                      radius=SPHERE_RADIUS, area=area, reference_areas=fixed)
+                                      radius=SPHERE_RADIUS, area=area, reference_areas=fixed,
+                                      bond_sign=args.bond_sign)
                 build = time.perf_counter() - t0
                 forces = np.zeros_like(x)
                 edges, vn = topology.edges, (topology.vn_ptr, topology.vn_idx)
