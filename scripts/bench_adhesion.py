@@ -30,7 +30,7 @@ import trimesh
 
 from vwsim.geometry.topology import build_topology
 from vwsim.physics.adhesion import AdhesionModel, default_cutoff
-from vwsim.dynamics.simulation import _NO_CSR
+from vwsim.dynamics.simulation import NO_CSR
 
 SPHERE_RADIUS, CUBE_RADIUS = 0.4, 0.3
 
@@ -125,7 +125,7 @@ def main():
                 forces = np.zeros_like(x)
                 edges, vn = topology.edges, (topology.vn_ptr, topology.vn_idx)
                 dist, closest = np.empty(len(x)), np.empty((len(x), 3))
-                nb = vn if model.quadrature == "edge_midpoints" else (_NO_CSR, _NO_CSR)
+                nb = vn if model.quadrature == "edge_midpoints" else (NO_CSR, NO_CSR)
                 calls = {
                     # the edge-midpoint quadrature walks the contacts' one-ring: the Topology's CSR
                     "csr": lambda: model.energy_forces(x, faces, centre, q, forces, vertex_faces=csr, edges=edges,
@@ -133,7 +133,7 @@ def main():
                     "scan": lambda: model.energy_forces(x, faces, centre, q, forces, vertex_faces=None, edges=edges,
                                                         vertex_neighbours=vn),
                     # exactly as Simulation.compute_forces calls it: the unchecked entry, own arrays
-                    "run": lambda: model._energy_forces(x, topology.faces, _NO_CSR, _NO_CSR, *nb, centre, q, forces,
+                    "run": lambda: model._energy_forces(x, topology.faces, NO_CSR, NO_CSR, *nb, centre, q, forces,
                                                         dist, closest),
                 }
                 for how, call in calls.items():

@@ -74,7 +74,7 @@ def segments(sim, n_steps: int) -> None:
     import numpy as np
 
     from vwsim.dynamics.integrators import kick_open, particle_close, particle_open
-    from vwsim.dynamics.simulation import _NO_CSR, _NO_NOISE
+    from vwsim.dynamics.simulation import NO_CSR, _NO_NOISE
 
     if sim.kT > 0 or sim.adhesion is None:
         raise SystemExit("--segments mirrors the bench case only (kT = 0, with adhesion)")
@@ -99,8 +99,8 @@ def segments(sim, n_steps: int) -> None:
         e_mem = sim.membrane.add_forces(x, sim.topology, F, overwrite=True)
         t3 = pc()
         t = sim.topology  # the arguments of Simulation.compute_forces
-        nb = (t.vn_ptr, t.vn_idx) if a.quadrature == "edge_midpoints" else (_NO_CSR, _NO_CSR)
-        res = a._energy_forces(x, t.faces, _NO_CSR, _NO_CSR, *nb, sim.c[0], sim.q, F, sim.distance, sim.closest)
+        nb = (t.vn_ptr, t.vn_idx) if a.quadrature == "edge_midpoints" else (NO_CSR, NO_CSR)
+        res = a._energy_forces(x, t.faces, NO_CSR, NO_CSR, *nb, sim.c[0], sim.q, F, sim.distance, sim.closest)
         t4 = pc()
         sim.force_p = np.asarray(res.force_on_particle, dtype=np.float64).reshape(1, 3)
         sim.torque_p = np.asarray(res.torque_on_particle, dtype=np.float64)

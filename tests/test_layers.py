@@ -60,21 +60,6 @@ def test_the_check_sees_an_upward_import(tmp_path):
 
 # --- private names stay in their own file ----------------------------------------------------
 
-# Imports of another module's underscore names that wait on files changing on other branches
-# (physics/adhesion.py's split, dynamics/mc_flips.py): the defining modules keep the old names
-# as aliases of the public ones until those files take the public names. Shrink, never grow.
-PENDING_PRIVATE = {
-    ("dynamics/mc_flips.py", "vwsim.physics.adhesion", "_morse"),
-    ("dynamics/mc_flips.py", "vwsim.physics.adhesion", "_switch"),
-    ("physics/adhesion.py", "vwsim.geometry.closest_point", "_count_box_cells"),
-    ("physics/adhesion.py", "vwsim.geometry.closest_point", "_fill_box_cells"),
-    ("physics/adhesion.py", "vwsim.geometry.closest_point", "_tri_test"),
-    ("physics/adhesion.py", "vwsim.physics.local_area", "_add_weighted_area_forces"),
-    ("physics/adhesion.py", "vwsim.physics.local_area", "_vertex_areas"),
-    ("dynamics/simulation.py", "vwsim.physics.adhesion", "_NO_CSR"),
-}
-
-
 def private(name: str) -> bool:
     return name.startswith("_") and not name.startswith("__")
 
@@ -107,16 +92,9 @@ def private_uses(path: Path):
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))
 def test_no_module_uses_another_modules_private_names(path):
     me = str(path.relative_to(PACKAGE))
-    bad = [f"line {line}: {module}.{name}" for line, module, name in private_uses(path)
-           if (me, module, name) not in PENDING_PRIVATE]
+    bad = [f"line {line}: {module}.{name}" for line, module, name in private_uses(path)]
     assert not bad, (f"vwsim/{me} uses private names of other modules (make them public there, without "
                      "the underscore): " + "; ".join(bad))
-
-
-def test_pending_private_imports_are_still_there():
-    """Each pending entry still exists (a stale one is deleted, so the list only shrinks)."""
-    found = {(str(p.relative_to(PACKAGE)), m, n) for p in MODULES for _, m, n in private_uses(p)}
-    assert not PENDING_PRIVATE - found, f"no longer imported, delete from PENDING_PRIVATE: {PENDING_PRIVATE - found}"
 
 
 def test_the_check_sees_a_private_import(tmp_path):

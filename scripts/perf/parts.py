@@ -121,12 +121,12 @@ def adhesion_fn(sim):
     """The adhesion pass as Simulation.compute_forces calls it (the unchecked entry, its CSR arguments)."""
     import numpy as np
 
-    from vwsim.physics.adhesion import _NO_CSR
+    from vwsim.physics.adhesion import NO_CSR
 
     a, t = sim.adhesion, sim.topology
     F, d, cl = np.zeros_like(sim.x), np.empty(len(sim.x)), np.empty_like(sim.x)
-    nb = (t.vn_ptr, t.vn_idx) if a.quadrature == "edge_midpoints" else (_NO_CSR, _NO_CSR)
-    return lambda: a._energy_forces(sim.x, t.faces, _NO_CSR, _NO_CSR, *nb, sim.c[0], sim.q, F, d, cl)
+    nb = (t.vn_ptr, t.vn_idx) if a.quadrature == "edge_midpoints" else (NO_CSR, NO_CSR)
+    return lambda: a._energy_forces(sim.x, t.faces, NO_CSR, NO_CSR, *nb, sim.c[0], sim.q, F, d, cl)
 
 
 def adhesion_cap_fn():
@@ -138,7 +138,7 @@ def adhesion_cap_fn():
     import trimesh
 
     import bench_adhesion as ba
-    from vwsim.dynamics.simulation import _NO_CSR
+    from vwsim.dynamics.simulation import NO_CSR
     from vwsim.geometry.topology import build_topology
     from vwsim.physics.adhesion import AdhesionModel, default_cutoff
 
@@ -152,7 +152,7 @@ def adhesion_cap_fn():
     F, dist, closest = np.zeros_like(x), np.empty(len(x)), np.empty((len(x), 3))
 
     def call():
-        return model._energy_forces(x, t.faces, _NO_CSR, _NO_CSR, t.vn_ptr, t.vn_idx, centre, q, F, dist, closest)
+        return model._energy_forces(x, t.faces, NO_CSR, NO_CSR, t.vn_ptr, t.vn_idx, centre, q, F, dist, closest)
     return call, call().contact_vertices
 
 

@@ -93,7 +93,7 @@ re-sort of :mod:`vwsim.geometry.flips`), or the input object when nothing was ac
 
 Numba cache: the kernels here call jitted helpers of vwsim.geometry.flips (corner_of,
 are_joined, triangle_normal, flip_edge_arrays), vwsim.physics.bending (atan2_fast) and
-vwsim.physics.adhesion (_morse, _switch). numba's on-disk
+vwsim.physics.adhesion (morse, smooth_switch). numba's on-disk
 cache of this module is not invalidated when those change: delete the *.nbi / *.nbc files
 under vwsim/ after editing them.
 """
@@ -108,7 +108,7 @@ from vwsim._numba import jit
 from vwsim.geometry.flips import (DEFAULT_MIN_DEGREE, are_joined, canonical_topology, corner_of, flip_edge_arrays,
                                   triangle_normal)
 from vwsim.geometry.topology import Topology
-from vwsim.physics.adhesion import _morse, _switch
+from vwsim.physics.adhesion import morse, smooth_switch
 from vwsim.physics.bending import atan2_fast
 
 DEFAULT_MIN_ANGLE_DEG = 10.0
@@ -285,9 +285,9 @@ def _midpoint_term(du, dv, au, av, U, rho, r_s, r_c):
     contacts (d < r_c), else 0."""
     if not (du < r_c and dv < r_c):
         return 0.0
-    v, _ = _morse(0.5 * (du + dv), U, rho)
-    su, _ = _switch(du, r_s, r_c)
-    sv, _ = _switch(dv, r_s, r_c)
+    v, _ = morse(0.5 * (du + dv), U, rho)
+    su, _ = smooth_switch(du, r_s, r_c)
+    sv, _ = smooth_switch(dv, r_s, r_c)
     return (au + av) / 12.0 * v * su * sv
 
 

@@ -44,7 +44,7 @@ from vwsim.dynamics.mc_flips import adhesion_flip_terms, mc_flip_topology
 from vwsim.geometry.quality import mesh_quality
 from vwsim.geometry.rotation import euler_vector_angles, quat_mul, quat_to_matrix
 from vwsim.geometry.topology import Topology, build_topology
-from vwsim.physics.adhesion import _NO_CSR, AdhesionModel, default_cutoff
+from vwsim.physics.adhesion import NO_CSR, AdhesionModel, default_cutoff
 from vwsim.physics.local_area import uniform_reference_areas
 from vwsim.physics.membrane import membrane_model_for_case
 from vwsim.physics.tethers import mean_edge_length
@@ -267,8 +267,8 @@ class Simulation:
         if self.adhesion is not None:
             # the unchecked entry: these are the Simulation's own arrays, of the shapes it made
             a = self.adhesion
-            nb = (t.vn_ptr, t.vn_idx) if a.quadrature == "edge_midpoints" else (_NO_CSR, _NO_CSR)
-            res = a._energy_forces(self.x, t.faces, _NO_CSR, _NO_CSR, *nb, self.c[0], self.q, F, self.distance,
+            nb = (t.vn_ptr, t.vn_idx) if a.quadrature == "edge_midpoints" else (NO_CSR, NO_CSR)
+            res = a._energy_forces(self.x, t.faces, NO_CSR, NO_CSR, *nb, self.c[0], self.q, F, self.distance,
                                    self.closest)
             self.e_adh, self.e_umb = res.energy, res.energy_umbrella
             self.chi, self.contacts = res.wrapping_fraction, res.contact_vertices

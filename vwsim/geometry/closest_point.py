@@ -43,7 +43,7 @@ import numpy as np
 
 from vwsim._numba import jit, jit_parallel, prange
 from vwsim.errors import MeshError
-from vwsim.geometry.cell_grid import CellGrid, bin_boxes, cell_index, count_box_cells, fill_box_cells, grid_geometry
+from vwsim.geometry.cell_grid import CellGrid, bin_boxes, cell_index, grid_geometry
 from vwsim.geometry.pseudonormals import face_normals_areas, feature_pseudonormals, vertex_pseudonormals  # noqa: F401
 from vwsim.geometry.topology import build_topology
 
@@ -562,9 +562,3 @@ def nearest_point(px, py, pz, r_max, points, origin, h, shape, start, items):
         return np.inf, -1
     return best, idx
 
-
-# The old private names vwsim/physics/adhesion.py still imports (it is changing on another branch;
-# it takes the public names when that lands).
-_count_box_cells = count_box_cells
-_fill_box_cells = fill_box_cells
-_tri_test = triangle_test

@@ -26,7 +26,7 @@ Forces (exact gradient, the dA_i/dx term included):
 
     dE/dx_k = sum_i W'(d_i) A_i grad_k d_i + sum_i W(d_i) grad_k A_i
 
-The second term is local_area's _add_weighted_area_forces with the weights W(d_i) (the same
+The second term is local_area's add_weighted_area_forces with the weights W(d_i) (the same
 kernel that differentiates E_loc), over the faces with a contact corner only: A_i of a
 contact needs exactly its own faces, and a face with no contact corner has zero weight.
 grad_x d = (x - C)/d with C the closest particle point (vertex_to_surface), the bonded
@@ -64,15 +64,16 @@ import numpy as np
 
 from vwsim._numba import jit
 from vwsim.errors import ConfigError
-from vwsim.geometry.closest_point import (_count_box_cells, _fill_box_cells, _tri_test, bin_boxes, bounding_sphere,
-                                          build_mesh_query, closed_mesh_areas, cutoff_signed_distances,
-                                          feature_pseudonormals, grid_geometry, nearest_point, vertex_pseudonormals)
+from vwsim.geometry.cell_grid import count_box_cells, fill_box_cells
+from vwsim.geometry.closest_point import (bin_boxes, bounding_sphere, build_mesh_query, closed_mesh_areas,
+                                          cutoff_signed_distances, feature_pseudonormals, grid_geometry, nearest_point,
+                                          triangle_test, vertex_pseudonormals)
 from vwsim.geometry.rotation import quat_to_matrix
 from vwsim.geometry.topology import build_topology
 from vwsim.config import BOND_SIGNS, QUADRATURES, SCHEMES, VERTEX_AREAS
-from vwsim.physics.local_area import _add_weighted_area_forces, _vertex_areas
+from vwsim.physics.local_area import add_weighted_area_forces, vertex_area_kernel
 
-_NO_CSR = np.empty(0, dtype=np.int64)  # vertex_faces not given: the area pass scans every face
+NO_CSR = np.empty(0, dtype=np.int64)  # vertex_faces not given: the area pass scans every face
 _NO_AREA = np.empty(0, dtype=np.float64)  # area != "reference": A_i from the mesh
 
 
@@ -95,13 +96,13 @@ def _morse_of_exp(e1, U, rho):
 
 
 @jit
-def _morse(d, U, rho):
+def morse(d, U, rho):
     """V(d) and dV/dd, unswitched (Eq. 6)."""
     return _morse_of_exp(math.exp(-d / rho), U, rho)
 
 
 @jit
-def _switch(d, r_s, r_c):
+def smooth_switch(d, r_s, r_c):
     """S(d) and dS/dd: 1 up to r_s, the C2 quintic on [r_s, r_c], 0 from r_c on."""
     if d <= r_s:
         return 1.0, 0.0
@@ -117,10 +118,10 @@ def _switched_morse(d, U, rho, r_s, r_c):
     """W(d) = V(d) S(d) and dW/dd (see the module docstring); (0, 0) for d >= r_c."""
     if d >= r_c:
         return 0.0, 0.0
-    v, dv = _morse(d, U, rho)
+    v, dv = morse(d, U, rho)
     if d <= r_s:
         return v, dv
-    s, ds = _switch(d, r_s, r_c)
+    s, ds = smooth_switch(d, r_s, r_c)
     return v * s, dv * s + v * ds
 
 
@@ -316,7 +317,7 @@ def _assemble_midpoints(x, fixed_area, nb_ptr, nb_idx, dist, contacts, grad, n_c
     for n in range(n_contact):
         i = contacts[n]
         h = math.exp(-0.5 * dist[i] / rho)
-        si, dsi = _switch(dist[i], r_s, r_c)
+        si, dsi = smooth_switch(dist[i], r_s, r_c)
         half_exp[i] = h
         switch[i] = si
         dswitch[i] = dsi
@@ -382,7 +383,7 @@ def _assemble(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, dis
         area = np.empty(nv)
     frames = np.empty((touched.shape[0], 7))
     if not fixed:
-        _vertex_areas(x, touched, voronoi, area, frames)
+        vertex_area_kernel(x, touched, voronoi, area, frames)
     energy = 0.0
     for n in range(n_contact):
         energy += w[contacts[n]] * area[contacts[n]]
@@ -395,7 +396,7 @@ def _assemble(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_idx, dis
         if scale != 1.0:
             for n in range(n_contact):
                 w[contacts[n]] *= scale
-        _add_weighted_area_forces(x, touched, frames, w, voronoi, forces)
+        add_weighted_area_forces(x, touched, frames, w, voronoi, forces)
     # distance term f_i = -scale W'(d_i) A_i grad d_i; the reaction -f_i acts at closest[i]
     slope = w  # reused: dE/dd_i at the contacts (w is not needed any more)
     for n in range(n_contact):
@@ -483,7 +484,7 @@ def _bond_inside(px, py, pz, j, pverts, pnormals, one_ring, ptri, pfeat, pvf_ptr
     side = 0.0
     for k in range(pvf_ptr[j], pvf_ptr[j + 1]):
         f = pvf_idx[k]
-        qx, qy, qz, feat, r2 = _tri_test(px, py, pz, ptri, f)
+        qx, qy, qz, feat, r2 = triangle_test(px, py, pz, ptri, f)
         if r2 < best:
             best = r2
             side = pfeat[f, feat, 0] * (px - qx) + pfeat[f, feat, 1] * (py - qy) + pfeat[f, feat, 2] * (pz - qz)
@@ -563,8 +564,8 @@ def _vertex_to_vertex(x, faces, vf_ptr, vf_idx, voronoi, fixed_area, nb_ptr, nb_
     for n in range(n_s):
         pts[n, 0], pts[n, 1], pts[n, 2] = body[members[n], 0], body[members[n], 1], body[members[n], 2]
     s_start = np.zeros(start.shape[0], dtype=np.int64)
-    s_items = np.empty(_count_box_cells(pts, pts, origin, h, shape, s_start), dtype=np.int64)
-    _fill_box_cells(pts, pts, origin, h, shape, s_start, s_items)
+    s_items = np.empty(count_box_cells(pts, pts, origin, h, shape, s_start), dtype=np.int64)
+    fill_box_cells(pts, pts, origin, h, shape, s_start, s_items)
     reverse = np.full(pverts.shape[0], -2, dtype=np.int64)  # -2: not computed yet
     d_near = np.full(n_near, np.inf)
     q_body = np.empty((n_near, 3))
@@ -862,7 +863,7 @@ class AdhesionModel:
         if c.shape != (3,) or q.shape != (4,) or abs(float(q @ q) - 1.0) > 1e-6:
             raise ValueError("centre must be (3,) and quaternion a unit (4,) [w, x, y, z]")
         if vertex_faces is None:
-            vf_ptr = vf_idx = _NO_CSR
+            vf_ptr = vf_idx = NO_CSR
         else:
             vf_ptr, vf_idx = vertex_faces
             _require("vertex_faces[0]", vf_ptr, (nv + 1,), np.int64)
@@ -872,7 +873,7 @@ class AdhesionModel:
                 raise ValueError("vertex_faces is not a CSR: vf_ptr must run from 0 to len(vf_idx)")
         if self._fixed_area.shape[0] not in (0, nv):
             raise ValueError(f"reference_areas has {self._fixed_area.shape[0]} entries for {nv} vertices")
-        nb_ptr = nb_idx = _NO_CSR
+        nb_ptr = nb_idx = NO_CSR
         if self.quadrature == "edge_midpoints" and vertex_neighbours is not None:
             nb_ptr, nb_idx = vertex_neighbours
             _require("vertex_neighbours[0]", nb_ptr, (nv + 1,), np.int64)

@@ -320,8 +320,3 @@ def local_area_energy_forces(vertices: np.ndarray, faces: np.ndarray, k_loc: flo
     energy = _local_area_energy_forces(v, f, float(k_loc), ref, area == "voronoi", forces)
     return energy, forces
 
-
-# The old private names vwsim/physics/adhesion.py still imports (it is changing on another branch and takes
-# the public names when that lands).
-_vertex_areas = vertex_area_kernel
-_add_weighted_area_forces = add_weighted_area_forces
