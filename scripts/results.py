@@ -41,6 +41,7 @@ DEEP_COVERAGE = 0.9       # "deep-wrapped, neck open": below the engulfed thresh
 REORIENTED_RAD = 0.5      # Fig. 5: "reoriented" = rotation angle from the start above this
 KEPT_POSE_RAD = 0.3       # Fig. 5: "keeps its corner pose" = rotation angle below this
 CHI_NEAR = 0.1            # Fig. 5: "reaches chi ~ X" = within this of X
+SUNK_CHI = 0.5            # Fig. 8a: "sinks into the dimple" = chi above this, the centre lower than at t = 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -182,6 +183,15 @@ def _not_engulfed(j):
     return not j.engulfed
 
 
+
+def _sinks(j):
+    """The particle's centre ends below where it started (z; the dimple is at the north pole)
+    and chi > SUNK_CHI."""
+    with open(RESULTS / j.figure / j.name / "observables.csv", newline="") as fh:
+        z0 = float(next(csv.DictReader(fh))["particle_z"])
+    return j.final.get("particle_z", math.inf) < z0 and j.final.get("wrapping_fraction", 0.0) > SUNK_CHI
+
+
 def _fig5(mass, reorients, chi, rotation):
     def want(j):
         rot, c = j.final.get("rotation_angle", math.nan), j.final.get("wrapping_fraction", math.nan)
@@ -213,6 +223,8 @@ CLAIMS = [
           _fig5(m, re, chi, rot), 1)
     for rot in ("newton", "paper_eq12") for m, re, chi in ((1e-4, True, 0.8), (5e-4, True, 0.8), (1e-3, False, 0.55))
 ] + [
+    Claim("Fig. 8a: the rim-first bowl sinks into the dimple", "sinks in",
+          _each("fig8", _sinks, particle__shape="bowl", particle__orientation="rim"), 1),
     Claim("Fig. 8c: tetrahedron engulfed at u_mod 10", "engulfed",
           _each("fig8", _engulfed, particle__shape="tetrahedron"), 1),
     Claim("Fig. 8b: the bowl's rim stays unwrapped (concave face on the waist)", "partial",
