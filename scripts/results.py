@@ -42,6 +42,7 @@ REORIENTED_RAD = 0.5      # Fig. 5: "reoriented" = rotation angle from the start
 KEPT_POSE_RAD = 0.3       # Fig. 5: "keeps its corner pose" = rotation angle below this
 CHI_NEAR = 0.1            # Fig. 5: "reaches chi ~ X" = within this of X
 SUNK_CHI = 0.5            # Fig. 8a: "sinks into the dimple" = chi above this, the centre lower than at t = 0
+NP_CONVERGED = 0.02       # Fig. S3a: chi(t) within this of the N_p = 702 run's at every shared time from t = 50
 
 
 # ---------------------------------------------------------------------------------------------
@@ -192,6 +193,27 @@ def _sinks(j):
     return j.final.get("particle_z", math.inf) < z0 and j.final.get("wrapping_fraction", 0.0) > SUNK_CHI
 
 
+def _chi_by_time(j) -> dict[float, float]:
+    with open(RESULTS / j.figure / j.name / "observables.csv", newline="") as fh:
+        return {float(r["time"]): float(r["wrapping_fraction"]) for r in csv.DictReader(fh)}
+
+
+def _s3_np(jobs):
+    """Fig. S3a: each N_p job of figS3_np against the N_p = 702 run of the same case (Fig. 5's
+    1e-4 Newtonian job): converged if |chi - chi_702| <= NP_CONVERGED at every shared logged
+    time from t = 50 (the start's transient excluded)."""
+    ref = select(jobs, "fig5_s2", particle__mass_ratio=1e-4, particle__rotation="newton")
+    if not ref:
+        return []
+    chi_ref = _chi_by_time(ref[0])
+    out = []
+    for j in select(jobs, "figS3_np"):
+        chi = _chi_by_time(j)
+        shared = [t for t in chi if t >= 50.0 and t in chi_ref]
+        out.append((j, bool(shared) and max(abs(chi[t] - chi_ref[t]) for t in shared) <= NP_CONVERGED))
+    return out
+
+
 def _fig5(mass, reorients, chi, rotation):
     def want(j):
         rot, c = j.final.get("rotation_angle", math.nan), j.final.get("wrapping_fraction", math.nan)
@@ -223,6 +245,8 @@ CLAIMS = [
           _fig5(m, re, chi, rot), 1)
     for rot in ("newton", "paper_eq12") for m, re, chi in ((1e-4, True, 0.8), (5e-4, True, 0.8), (1e-3, False, 0.55))
 ] + [
+    Claim("Fig. S3a: chi(t) converges in N_p (252, 2802 against 702) at N_v 10,242", "converges",
+          _s3_np, 2),
     Claim("Fig. 8a: the rim-first bowl sinks into the dimple", "sinks in",
           _each("fig8", _sinks, particle__shape="bowl", particle__orientation="rim"), 1),
     Claim("Fig. 8c: tetrahedron engulfed at u_mod 10", "engulfed",
