@@ -59,8 +59,9 @@ class RunResult:
         return float(self.summary["final"]["wrapping_fraction"])
 
 
-class _StopRequest:
-    """Turns SIGINT/SIGTERM into a flag the loop checks between steps."""
+class StopRequest:
+    """Turns SIGINT/SIGTERM into a flag the loop checks between steps (a run's, a sweep's):
+    ``signum`` the signal that came, None before one did."""
 
     def __init__(self):
         self.signum: int | None = None
@@ -76,6 +77,10 @@ class _StopRequest:
 
     def _handler(self, signum, frame):
         self.signum = signum
+
+    @property
+    def requested(self) -> bool:
+        return self.signum is not None
 
     def __exit__(self, *exc):
         for sig, handler in self._previous.items():
@@ -306,7 +311,7 @@ def _run(case: Case, outdir: Path, *, resume: bool, progress, log) -> RunResult:
     t0 = time.perf_counter()
     status = "completed"
     stopped = None  # why the run ended before run.steps (run.stop_at_chi)
-    with _StopRequest() as stop:
+    with StopRequest() as stop:
         try:
             while sim.step_count < cfg.steps:
                 s = sim.step_count

@@ -10,6 +10,7 @@ import time
 from collections import deque
 from pathlib import Path
 from typing import Callable
+from vwsim.run import StopRequest
 from vwsim.sweep.jobs import JobRun, read_summary
 
 
@@ -41,26 +42,6 @@ def job_threads(cores: int, workers: int, running: int, queued: int) -> int:
     (those running, this one and those still queued, at most ``workers``), at least one. The
     kernels split their work into fixed chunks, so the thread count never changes a result."""
     return max(1, cores // max(1, min(workers, running + 1 + queued)))
-
-
-class _StopSignals:
-    """SIGINT/SIGTERM set a flag instead of killing the sweep, so running jobs can checkpoint."""
-
-    def __init__(self):
-        self.requested = False
-        self._previous = {}
-
-    def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._previous[sig] = signal.signal(sig, self._handler)
-        return self
-
-    def _handler(self, signum, frame):
-        self.requested = True
-
-    def __exit__(self, *exc):
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
 
 
 def _last_line(path: Path) -> str:
@@ -117,7 +98,7 @@ def run_local(runs: list[JobRun], workers: int, *, on_finish: Callable[[JobRun, 
     cores = available_cores()
     running: dict[subprocess.Popen, JobRun] = {}
     forwarded = False
-    with _StopSignals() as stop:
+    with StopRequest() as stop:  # running jobs can checkpoint
         while running or (queue and not stop.requested):
             while queue and len(running) < workers and not stop.requested:
                 run = queue.popleft()
