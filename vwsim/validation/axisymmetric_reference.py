@@ -129,15 +129,21 @@ class Model:
         x = _mv(self.Q, c)
         return psi, dpsi, c, s, x
 
+    def _area_volume(self, s, x):
+        """A, V and v of the curve's surface of revolution (quadrature weights w)."""
+        A = 2 * np.pi * self.w @ x
+        V = np.pi * self.w @ (x * x * s)
+        return A, V, 6 * math.sqrt(math.pi) * V / A**1.5
+
+    def _bending(self, dpsi, s, x):
+        """E / 8 pi kappa."""
+        return self.w @ (x * dpsi**2 + s * s / x) / 8.0 + 0.5
+
     def measures(self, a):
         """A, V, v, E / 8 pi kappa, closure x(L), for L = 1."""
         psi, dpsi, c, s, x = self.fields(a)
-        w = self.w
-        A = 2 * np.pi * w @ x
-        V = np.pi * w @ (x * x * s)
-        v = 6 * math.sqrt(math.pi) * V / A**1.5
-        e = w @ (x * dpsi**2 + s * s / x) / 8.0 + 0.5
-        return A, V, v, e, w @ c
+        A, V, v = self._area_volume(s, x)
+        return A, V, v, self._bending(dpsi, s, x), self.w @ c
 
     # --- objective and constraints with gradients
     # d x_i / d a_k = -(Q (sin psi * S_k))_i, so for any weight vector u,
@@ -148,7 +154,7 @@ class Model:
     def energy(self, a):
         psi, dpsi, c, s, x = self.fields(a)
         w = self.w
-        e = w @ (x * dpsi**2 + s * s / x) / 8.0 + 0.5
+        e = self._bending(dpsi, s, x)
         g = self._dx(w * (dpsi**2 - (s / x) ** 2), s) + _vm(w * 2 * x * dpsi, self.Sp) \
             + _vm(w * 2 * s * c / x, self.S)
         return e, g / 8.0
@@ -156,9 +162,7 @@ class Model:
     def reduced_volume(self, a):
         psi, dpsi, c, s, x = self.fields(a)
         w = self.w
-        A = 2 * np.pi * w @ x
-        V = np.pi * w @ (x * x * s)
-        v = 6 * math.sqrt(math.pi) * V / A**1.5
+        A, V, v = self._area_volume(s, x)
         dA = 2 * np.pi * self._dx(w, s)
         dV = np.pi * (self._dx(w * 2 * x * s, s) + _vm(w * x * x * c, self.S))
         return v, v * (dV / V - 1.5 * dA / A)
