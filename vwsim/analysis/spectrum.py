@@ -22,6 +22,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import sph_harm_y
 
+from vwsim.geometry.kernels import barycentric_vertex_areas
+
 
 def helfrich_mode_variance(l: np.ndarray | int, kT: float, kappa: float) -> np.ndarray:
     """<|u_lm|^2> = kT / (kappa (l-1) l (l+1) (l+2)) for l >= 2 (dimensionless; kT and kappa
@@ -30,16 +32,6 @@ def helfrich_mode_variance(l: np.ndarray | int, kT: float, kappa: float) -> np.n
     if np.any(l < 2):
         raise ValueError("the Helfrich mode variance is defined for l >= 2")
     return kT / (kappa * (l - 1) * l * (l + 1) * (l + 2))
-
-
-def _vertex_areas(x: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """A third of the adjacent faces' areas at each vertex (barycentric dual areas)."""
-    a, b, c = x[faces[:, 0]], x[faces[:, 1]], x[faces[:, 2]]
-    face_area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    out = np.zeros(len(x))
-    for k in range(3):
-        np.add.at(out, faces[:, k], face_area / 3.0)
-    return out
 
 
 def shape_modes(x: np.ndarray, faces: np.ndarray, l_max: int) -> dict[int, np.ndarray]:
@@ -54,7 +46,7 @@ def shape_modes(x: np.ndarray, faces: np.ndarray, l_max: int) -> dict[int, np.nd
         raise ValueError("shape_modes needs vertices (N, 3) and faces (F, 3)")
     if l_max < 2:
         raise ValueError("l_max must be at least 2")
-    area = _vertex_areas(x, faces)
+    area = barycentric_vertex_areas(x, faces)
     centre = (area[:, None] * x).sum(axis=0) / area.sum()
     d = x - centre
     r = np.linalg.norm(d, axis=1)
