@@ -437,9 +437,9 @@ PAPER_MEMBRANE = {"k_local_area": 0.0, "k_tether": 1.0}
 are the least upkeep a mesh under adhesion runs with, docs/mesh_upkeep.md)."""
 
 
-THERMAL_MEMBRANE = {"k_tether": 500.0, "tether_min": 0.75, "tether_max": 1.35, "flip_fraction": 0.2}
+THERMAL_MEMBRANE = {"k_tether": 2000.0, "tether_min": 0.75, "tether_max": 1.35, "flip_fraction": 0.2}
 """thermal.kT > 0 with membrane.model = "vwsim": the defaults it changes. Tether walls that a
-thermal vertex does not cross (rms overshoot sqrt(kT / 2 k) = 1.9 % of the mean edge at 10,242
+thermal vertex does not cross (rms overshoot sqrt(kT / 2 k) = 0.9 % of the mean edge at 10,242
 vertices), in a window with l_max / l_min = 1.8 < 2, in which no triangle can degenerate;
 a Metropolis pass proposes a fifth of the edges (docs/mesh_upkeep.md, "Thermal upkeep")."""
 
