@@ -26,7 +26,9 @@ interval, so the edge flips are amortised as in a run). The parts are the same k
 called one by one on the same state. Output (observables row, VTU frame, checkpoint) is
 timed per call and divided by its default interval, and cross-checked with two
 ``run_case`` runs, with and without output. Peak memory, the first-run numba compile time
-(empty NUMBA_CACHE_DIR) and the cached start are measured in subprocesses.
+(empty NUMBA_CACHE_DIR) and the cached start are measured in subprocesses, and so is the
+simulated time per wall second: whole runs, two 1-thread ones at once as a sweep runs them
+and one 2-thread one alone (scripts/perf/science.py).
 
 Needs numba to have at least 2 threads (NUMBA_NUM_THREADS unset on a machine of 2 or more
 cores, or >= 2).
@@ -47,6 +49,7 @@ from perf.machine import dispatch_cost_us, machine_info, profile_advance, refere
 from perf.parts import adhesion_cap_fn
 from perf.report import scaling_plot, write_report
 from perf.run_case_check import run_case_check
+from perf.science import child_science, science_rates
 from perf.sizes import bench_size
 from perf.timing import Stat, THREADS, available_threads, threads, time_calls
 
@@ -60,6 +63,7 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "docs" / "performance.md"))
     ap.add_argument("--plot", default=str(ROOT / "docs" / "scaling.png"))
     ap.add_argument("--json", default=None, help="also dump the raw results here")
+    ap.add_argument("--science-steps", type=int, default=10000, help="steps of each time-to-science run")
     ap.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
     ap.add_argument("--render", metavar="PICKLE", help="only rewrite the docs from a --json run's .pkl results")
     args = ap.parse_args(argv)
@@ -73,6 +77,9 @@ def main(argv=None):
         return
     if args.child:
         kind, *rest = args.child
+        if kind == "science":  # nv np steps threads outdir
+            print(json.dumps(child_science(*map(int, rest[:4]), rest[4])))
+            return
         fn = {"memory": child_memory, "start": child_start, "start-profile": child_start_profile,
               "prebuild": child_prebuild}[kind]
         print(json.dumps(fn(*map(int, rest))))
@@ -158,6 +165,9 @@ def main(argv=None):
         out, _ = run_child(["memory", str(nv), str(np_)])
         res["memory"][key] = out["maxrss_mb"]
         log(f"  peak RSS {key}: {out['maxrss_mb']:.0f} MB")
+    # simulated time per wall second, as a sweep (two 1-thread jobs at once) and as a lone run
+    if 10242 in nvs:
+        res["science"] = science_rates(10242, 702, args.science_steps, log)
     res["probe_end"] = reference_probe()
     res["load_end"] = os.getloadavg()
     res["wall_s"] = time.perf_counter() - t_start

@@ -3,14 +3,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from perf import CUBE_RP, MEM3DG_MS, TARGETS, WARMUP_STEPS
+from perf import CUBE_RP, MEM3DG, MEM3DG_FILE, MEM3DG_MS, ROOT, TARGETS, WARMUP_STEPS
 from perf.timing import PROBE_BUSY_RATIO, Stat, THREADS
 
 
 def verdict(value: float, target: float, unit: str, lower_is_better: bool = True) -> str:
-    if value <= target:
+    if lower_is_better and value <= target:
         return f"**met** ({value:.3g} {unit} <= {target:g} {unit})".replace("  ", " ")
-    return f"**missed** by {value / target:.2f}x ({value - target:+.3g} {unit})".replace("  ", " ")
+    if not lower_is_better and value >= target:
+        return f"**met** ({value:.3g} {unit} >= {target:g} {unit})".replace("  ", " ")
+    return f"**missed** by {max(value / target, target / value):.2f}x ({value - target:+.3g} {unit})".replace("  ", " ")
 
 
 def fmt_int(n: int) -> str:
@@ -62,6 +64,51 @@ def scaling_plot(res: dict, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def science_section(res: dict, add) -> None:
+    """Issue 18's targets: simulated time per wall second, the Figure 6 grid, the step, Mem3DG beside it."""
+    sc = res.get("science")
+    t10 = res["sizes"].get(10242)
+    if not sc or not t10:
+        return
+    t1, t2 = THREADS
+    p10 = t10["parts"]
+    w2, w1 = p10[f"step_with_output@{t2}"].med, p10[f"step_with_output@{t1}"].med
+    dt = sc["sweep"][0]["dt"]
+    g = sc["fig6"]
+    add("## Time to science (issue 18)")
+    add("")
+    add(f"Whole `run_case` calls of the case below (Nv = {fmt_int(sc['nv'])}, Np = {sc['np']}, every default: "
+        f"dt {dt:g}, output at the default cadence), {fmt_int(sc['steps'])} steps each, in child processes "
+        "(`scripts/perf/science.py`): two 1-thread runs at once, as `vwsim sweep` runs its jobs on this machine, "
+        f"then one {t2}-thread run alone. Rate: dt x steps per second of the step loop (summary.json). The "
+        f"Figure 6 projection: `configs/paper/fig6.toml`'s {g['jobs']} jobs, each to t = {g['t_end']:g} at its "
+        f"dt {g['dt']:g}, two at once at the sweep's ms per step (an upper bound: most jobs end sooner, "
+        "engulfed or settled).")
+    add("")
+    add("| target | measured | verdict |")
+    add("|---|---|---|")
+    per_core = sc["tau_per_s_per_core_sweep"]
+    jobs = ", ".join(f"{j['ms_per_step']:.3f} ms/step ({j['tau_per_s']:.2f} tau/s)" for j in sc["sweep"])
+    add(f"| simulated time per wall second per core, two 1-thread jobs at once, >= 2.0 tau/s | {per_core:.2f} "
+        f"tau/s per core ({jobs}) | {verdict(per_core, TARGETS['tau_per_s_core'], 'tau/s', lower_is_better=False)} |")
+    lone = sc["lone"]
+    add(f"| (reported) a lone run on {t2} threads | {lone['ms_per_step']:.3f} ms/step = {lone['tau_per_s']:.2f} "
+        f"tau/s, {sc['tau_per_s_per_core_lone']:.2f} per core | - |")
+    add(f"| Figure 6 grid to t = {g['t_end']:g} in about an hour (<= {TARGETS['fig6_hours']:g} h) | "
+        f"{g['hours']:.2f} h at dt {g['dt']:g} (at dt {dt:g}: {g['hours_at_default_dt']:.2f} h) | "
+        f"{verdict(g['hours'], TARGETS['fig6_hours'], 'h')} |")
+    add(f"| the step, 10,242 / 702 with output, <= {TARGETS['step_ms_2']:g} ms on {t2} threads | {w2:.3f} ms | "
+        f"{verdict(w2, TARGETS['step_ms_2'], 'ms')} |")
+    add(f"| the step, 10,242 / 702 with output, <= {TARGETS['step_ms_1']:g} ms on {t1} thread (a sweep job) | "
+        f"{w1:.3f} ms; in the two-jobs-at-once runs {sum(j['ms_per_step'] for j in sc['sweep']) / 2:.3f} ms | "
+        f"{verdict(w1, TARGETS['step_ms_1'], 'ms')} |")
+    m10 = MEM3DG_MS[10242]
+    add(f"| (reported) against Mem3DG {MEM3DG['version']}'s {MEM3DG['scheme']} at 10,242 ({m10:g} ms, "
+        f"`{MEM3DG_FILE.relative_to(ROOT)}`: {MEM3DG['source']['10242']}) | {m10 / w2:.0f}x on {t2} threads, "
+        f"{m10 / w1:.0f}x on {t1}, per step | - |")
+    add("")
 
 
 def write_report(res: dict, path: Path, plot_name: str) -> str:
@@ -128,6 +175,7 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
         "'contacts': vesicle vertices with d < r_c (vertex_to_surface); 'bonds': mutual-nearest bonds within "
         "r_c (vertex_to_vertex).")
     add("")
+    science_section(res, add)
     # ---- targets
     t10 = S.get(10242)
     cs = st["cached"]
@@ -203,10 +251,12 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
     add("")
     if t10:
         s2562 = S[2562]["parts"] if 2562 in S and S[2562]["parts"] else None
-        add(f"**Against Mem3DG 0.0.7** (74 ms per Euler step at 10,242 on this machine, 11 ms at 2,562; "
-            f"issue 8): vwsim's whole step with output is **{74.0 / w:.0f}x faster at 10,242** on {t2} threads "
-            f"({74.0 / w1:.0f}x on {t1})"
-            + (f" and {11.0 / s2562[f'step_with_output@{t2}'].med:.0f}x at 2,562" if s2562 else "")
+        m10, m2 = MEM3DG_MS[10242], MEM3DG_MS[2562]
+        add(f"**Against Mem3DG {MEM3DG['version']}** ({m10:g} ms per Euler step at 10,242, {m2:g} ms at 2,562, "
+            f"read from `{MEM3DG_FILE.relative_to(ROOT)}`, which names their source): vwsim's whole step with "
+            f"output in this run is **{m10 / w:.0f}x faster at 10,242** on {t2} threads "
+            f"({m10 / w1:.0f}x on {t1})"
+            + (f" and {m2 / s2562[f'step_with_output@{t2}'].med:.0f}x at 2,562" if s2562 else "")
             + f" (the issue asks for above 70x, i.e. 1.0 ms). The exact-gradient cotangent prototype's bending "
               f"kernel took 1.9 ms single-threaded here; vwsim's membrane kernel, with all five terms (bending, "
               f"area, volume, local area, tethers), takes {p10[f'membrane@{t1}'].med:.2f} ms on {t1} thread and "
