@@ -353,6 +353,16 @@ def window_summary(job: Path) -> dict | None:
     return row
 
 
+def umbrella_label(rows: list[dict]) -> str:
+    """The umbrella stiffness of the windows: "24" or, per scheme where they differ, "24 (vertex_to_vertex 48)"."""
+    ks = {}
+    for r in rows:
+        ks.setdefault(r["scheme"], set()).add(r["k"])
+    common = max({k for v in ks.values() for k in v}, key=lambda k: sum(k in v for v in ks.values()))
+    other = [f"{s} {'/'.join(f'{k:g}' for k in sorted(v))}" for s, v in ks.items() if v != {common}]
+    return f"{common:g}" + (f" ({', '.join(other)})" if other else "")
+
+
 def collect(outdir: Path) -> list[dict]:
     rows = []
     for side in SIDES:
@@ -363,9 +373,13 @@ def collect(outdir: Path) -> list[dict]:
             row = window_summary(job)
             if row is not None:
                 rows.append(row)
+    return sort_rows(rows)
+
+
+def sort_rows(rows: list[dict]) -> list[dict]:
+    """By side, then scheme (SCHEMES' order), then chi0."""
     order = {s: i for i, s in enumerate(SCHEMES)}
-    rows.sort(key=lambda r: (SIDES.index(r["side"]), order.get(r["scheme"], 9), r["chi0"]))
-    return rows
+    return sorted(rows, key=lambda r: (SIDES.index(r["side"]), order.get(r["scheme"], 9), r["chi0"]))
 
 
 def write_results(rows: list[dict], outdir: Path) -> None:
@@ -477,6 +491,9 @@ def main(argv=None) -> int:
     parser.add_argument("--analyze-only", action="store_true")
     parser.add_argument("--png", type=Path, default=None, help="also copy the figure here (e.g. docs/figure4.png)")
     parser.add_argument("--make-meshes", action="store_true", help="rewrite configs/paper/fig4/meshes and stop")
+    parser.add_argument("--windows-from", action="append", default=[], type=Path, metavar="DIR",
+                        help="take the windows of the schemes run in DIR (another run of this script, e.g. "
+                             "vertex_to_vertex at another umbrella k) in place of this run's")
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="override a base key of both sweeps, e.g. --set adhesion.vertex_area=reference")
     args = parser.parse_args(argv)
@@ -496,13 +513,19 @@ def main(argv=None) -> int:
                  for side in SIDES}
         run_sweeps(files, outdir, args.jobs)
     rows = collect(outdir)
+    for other in args.windows_from:
+        theirs = collect(other.expanduser().resolve())
+        schemes = {r["scheme"] for r in theirs}
+        rows = [r for r in rows if r["scheme"] not in schemes] + theirs
+        print(f"{', '.join(sorted(schemes))}: windows from {other}", flush=True)
+    rows = sort_rows(rows)
     write_results(rows, outdir)
     if rows:
         mode = "quick set" if args.quick else "full set"
         title = (f"Fig. 4 ({mode}): sphere vesicle {rows[0]['n_vesicle']} vertices, particle R = 0.3 with "
                  f"{rows[0]['n_particle']} vertices (stationary), u = 2, rho = 0.01, kappa_v = 0\n"
-                 f"umbrella k = {rows[0]['k']:g}, t = {max(r['t'] for r in rows):g} per window (mean of the last "
-                 "quarter); filled: particle outside, open: inside; thin line: from chi0 to where the window sat")
+                 f"umbrella k = {umbrella_label(rows)}, t = {max(r['t'] for r in rows):g} per window (mean of the last "
+                 "quarter)\nfilled: particle outside, open: inside; thin line: from chi0 to where the window sat")
         plot(rows, outdir / "figure4.png", title)
         if args.png:
             shutil.copyfile(outdir / "figure4.png", args.png)
