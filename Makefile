@@ -30,7 +30,7 @@ run: $(STAMP)
 	fi
 
 validate: $(STAMP)
-	$(BIN)/python -m pytest -q -m validate
+	$(BIN)/python -m pytest -q -n 2 -m validate
 
 bench: $(STAMP)
 	$(BIN)/python scripts/bench.py

@@ -48,3 +48,14 @@ def test_verdicts_count_engulfed_deep_and_missing_jobs():
     tip = dict(particle__shape="rod", particle__orientation="tip", adhesion__u_mod=6.0)
     assert rp.verdict(tip6.pick([_job(rp, 0, 0.3, **tip)]), 1) == "reproduced"
     assert rp.verdict(tip6.pick([_job(rp, 1, 0.96, **tip)]), 1) == "not reproduced"
+
+
+def test_validation_doc_verdict_table_is_the_one_the_committed_results_give():
+    # docs/validation.md's verdict table and docs/results/verdicts.md are generated from docs/results/;
+    # a hand edit of either, or a result collected without regenerating them, fails here.
+    rp = _results()
+    table = rp.verdict_table(rp.load_jobs())
+    text = rp.VALIDATION.read_text()
+    block = text.split(rp.BEGIN, 1)[1].split(rp.END, 1)[0]
+    assert block == "\n" + table
+    assert (rp.RESULTS / "verdicts.md").read_text().endswith(table)
