@@ -4,8 +4,10 @@
     python scripts/dt_compare.py REF RUN [RUN ...] [--grid 1.0] [--t-max T]
 
 For each RUN: the largest and the rms difference of the wrapping fraction from REF's on a
-common time grid (both interpolated linearly between logged rows, up to the shorter run's
-end or --t-max), and each run's smallest angle, last rotation angle and reduced volume.
+common time grid (--grid, or the coarser run's row spacing where that is wider; both
+interpolated linearly between logged rows, up to the shorter run's end or --t-max), the
+largest difference of the total and of the bending energy on that grid, and each run's
+smallest angle, last rotation angle and reduced volume.
 """
 from __future__ import annotations
 
@@ -26,16 +28,23 @@ def main(argv=None) -> int:
     ap.add_argument("--t-max", type=float, default=None)
     args = ap.parse_args(argv)
     ref = read_observables(args.ref / "observables.csv")
-    print("| run | t compared | max abs. d chi | rms d chi | smallest angle | rotation at end | v at end |")
-    print("|---|---|---|---|---|---|---|")
+    print("| run | t compared | max abs. d chi | rms d chi | max abs. d E_total | max abs. d E_bend | smallest angle "
+          "| rotation at end | v at end |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for path in args.runs:
         run = read_observables(path / "observables.csv")
         t_end = min(ref["time"][-1], run["time"][-1], args.t_max or np.inf)
-        grid = np.arange(args.grid, t_end + 1e-9, args.grid)
+        # no finer than either run's rows: between two rows of the coarser run (a larger dt logs
+        # less often at the same log_every) interpolation would compare a chord with the curve
+        spacing = max(args.grid, float(np.median(np.diff(run["time"]))), float(np.median(np.diff(ref["time"]))))
+        grid = np.arange(spacing, t_end + 1e-9, spacing)
         d = np.interp(grid, run["time"], run["wrapping_fraction"]) - np.interp(grid, ref["time"],
                                                                                ref["wrapping_fraction"])
+        de = {k: np.abs(np.interp(grid, run["time"], run[k]) - np.interp(grid, ref["time"], ref[k])).max()
+              for k in ("energy_total", "energy_bending")}
         upto = run["time"] <= t_end + 1e-9
         print(f"| {path.name} | {t_end:g} | {np.abs(d).max():.4f} | {np.sqrt(np.mean(d * d)):.4f} | "
+              f"{de['energy_total']:.4f} | {de['energy_bending']:.4f} | "
               f"{np.nanmin(run['min_angle_deg'][upto]):.1f} | "
               f"{np.interp(t_end, run['time'], run['rotation_angle']):.3f} | "
               f"{np.interp(t_end, run['time'], run['reduced_volume']):.4f} |")

@@ -24,7 +24,7 @@ def run_validate(tmp_path, text, name="case.toml"):
 def test_defaults_are_filled_and_match_the_contract():
     case = case_from_dict({}, default_name="x")
     assert case.run.name == "x"
-    assert case.run.dt == 0.001 and case.run.steps == 100000
+    assert case.run.dt == 0.004 and case.run.steps == 100000  # Table 1's 0.001: docs/paper_choices.md
     assert case.vesicle.vertices == 2562
     assert case.vesicle.area == pytest.approx(4 * math.pi)
     assert case.vesicle.kappa_b == 0.01 and case.vesicle.kappa_a == 1.0 and case.vesicle.kappa_v == 0.0

@@ -87,7 +87,7 @@ class RunConfig:
 
     name: str
     steps: int
-    dt: float = 0.001
+    dt: float = 0.004  # Table 1 has 0.001; the same outcome at 0.004 (docs/validation.md, "Time step")
     seed: int = 1
     threads: int = 0
     log_every: int = 100
@@ -377,7 +377,7 @@ def _check_keys(sec: dict, name: str, allowed) -> None:
 
 def _parse_run(sec: dict, default_name: str) -> RunConfig:
     _check_keys(sec, "run", _fields(RunConfig) | {"t_end"})
-    dt = _number("run.dt", sec.get("dt", 0.001), gt=0)
+    dt = _number("run.dt", sec.get("dt", RunConfig.dt), gt=0)
     if "steps" in sec and "t_end" in sec:
         raise ConfigError("run.t_end", "give either run.steps or run.t_end, not both")
     if "t_end" in sec:

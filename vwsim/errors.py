@@ -40,7 +40,7 @@ class UnstableSimulationError(VwsimError):
     def __init__(self, step: int, message: str):
         self.step = step
         self.message = message
-        super().__init__(f"step {step}: {message}")
+        super().__init__(f"step {step}: {message} (a smaller run.dt may keep the run stable)")
 
 
 class CheckpointError(VwsimError):

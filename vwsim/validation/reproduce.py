@@ -35,6 +35,8 @@ import tomllib
 
 import tomli_w
 
+from vwsim.config import RunConfig
+
 ROOT = Path(__file__).resolve().parents[2]  # the repository (configs/, runs/)
 CONFIGS = ROOT / "configs" / "paper"
 
@@ -362,7 +364,7 @@ def estimate(entries: dict, names: list[str], out: Path, quick: bool, rate: floa
         for f in e["files"]:
             sf = quick_sweep(f, e, Path("/tmp") / f"vwsim_est_{os.getpid()}" / name) if quick else f
             for p in points(sf):
-                steps = int(p.get("run.steps", round(p.get("run.t_end", 100.0) / p.get("run.dt", 0.001))))
+                steps = int(p.get("run.steps", round(p.get("run.t_end", 100.0) / p.get("run.dt", RunConfig.dt))))
                 nv = int(p.get("vesicle.vertices", 2562))
                 secs += steps * (nv / 2562.0) / rate
                 secs += RELAX_S.get(p.get("vesicle.shape", "sphere"), 0.0) * nv / 2562.0
