@@ -13,7 +13,7 @@ from pathlib import Path
 from perf.timing import THREADS, time_calls
 
 
-PROFILED_KERNELS = ("membrane_kernel", "_vertex_to_surface", "kick_open", "particle_open",
+PROFILED_KERNELS = ("membrane_kernel", "vertex_to_surface_pass", "kick_open", "particle_open",
                     "particle_close", "_flip_sweeps")
 """The step's kernels whose dispatcher entries profile_advance reads (their own time is the kernel's)."""
 
@@ -55,11 +55,12 @@ def thread_info() -> dict:
 
     from vwsim.dynamics import integrators as ig
     from vwsim.geometry import closest_point, flips, quality
-    from vwsim.physics import adhesion, membrane_kernel
+    from vwsim.physics import adhesion_schemes, membrane_kernel
 
     kernels = {"membrane_kernel": membrane_kernel.membrane_kernel,
                "cutoff_signed_distances": closest_point.cutoff_signed_distances,
-               "_vertex_to_surface": adhesion._vertex_to_surface, "_vertex_to_vertex": adhesion._vertex_to_vertex,
+               "vertex_to_surface_pass": adhesion_schemes.vertex_to_surface_pass,
+               "vertex_to_vertex_pass": adhesion_schemes.vertex_to_vertex_pass,
                "vertex_open": ig.vertex_open, "kick_open": ig.kick_open, "closing_kick": ig.closing_kick,
                "particle_open": ig.particle_open,
                "particle_close": ig.particle_close, "_flip_sweeps": flips._flip_sweeps,

@@ -51,7 +51,7 @@ def _surface_query_fn(sim):
 
     from vwsim.geometry.closest_point import cutoff_signed_distances
     from vwsim.geometry.rotation import quat_to_matrix
-    from vwsim.physics.adhesion import _cull, _to_body, _to_lab
+    from vwsim.physics.adhesion_schemes import cull, to_body, to_lab
 
     model = sim.adhesion
     x, c, q = sim.x, sim.c[0], sim.q
@@ -60,10 +60,10 @@ def _surface_query_fn(sim):
 
     def query():
         R = quat_to_matrix(q)
-        lab_centre = _to_lab(model.sphere_centre, c, R)
+        lab_centre = to_lab(model.sphere_centre, c, R)
         near = np.empty(len(x), dtype=np.int64)
-        n = _cull(x, lab_centre, model.sphere_radius + model.cutoff, dist, closest, near)
-        body = _to_body(x, near, n, c, R)
+        n = cull(x, lab_centre, model.sphere_radius + model.cutoff, dist, closest, near)
+        body = to_body(x, near, n, c, R)
         d, qb = np.empty(n), np.empty((n, 3))
         face, feat = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
         cutoff_signed_distances(body, *args, model.cutoff, d, qb, face, feat)
@@ -126,7 +126,7 @@ def adhesion_fn(sim):
     a, t = sim.adhesion, sim.topology
     F, d, cl = np.zeros_like(sim.x), np.empty(len(sim.x)), np.empty_like(sim.x)
     nb = (t.vn_ptr, t.vn_idx) if a.quadrature == "edge_midpoints" else (NO_CSR, NO_CSR)
-    return lambda: a._energy_forces(sim.x, t.faces, NO_CSR, NO_CSR, *nb, sim.c[0], sim.q, F, d, cl)
+    return lambda: a.energy_forces_unchecked(sim.x, t.faces, NO_CSR, NO_CSR, *nb, sim.c[0], sim.q, F, d, cl)
 
 
 def adhesion_cap_fn():
@@ -152,7 +152,8 @@ def adhesion_cap_fn():
     F, dist, closest = np.zeros_like(x), np.empty(len(x)), np.empty((len(x), 3))
 
     def call():
-        return model._energy_forces(x, t.faces, NO_CSR, NO_CSR, t.vn_ptr, t.vn_idx, centre, q, F, dist, closest)
+        return model.energy_forces_unchecked(x, t.faces, NO_CSR, NO_CSR, t.vn_ptr, t.vn_idx, centre, q, F, dist,
+                                             closest)
     return call, call().contact_vertices
 
 

@@ -267,7 +267,7 @@ def write_report(res: dict, path: Path, plot_name: str) -> str:
     add("## Whole step and adhesion, by vesicle and particle size")
     add("")
     add("ms per step (wall). Adhesion: one pass as `Simulation.compute_forces` makes it "
-        "(`AdhesionModel._energy_forces`: query + energy + exact forces); query: vertex_to_surface's cull, "
+        "(`AdhesionModel.energy_forces_unchecked`: query + energy + exact forces); query: vertex_to_surface's cull, "
         "frame change and closest-point query (`cutoff_signed_distances`, parallel) called on their own (the "
         "rest of its pass is the energy and force assembly). vertex_to_vertex's kernel is serial: one column. "
         f"Shares: of the {t2}-thread step.")

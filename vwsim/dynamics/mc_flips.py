@@ -108,7 +108,7 @@ from vwsim._numba import jit
 from vwsim.geometry.flips import (DEFAULT_MIN_DEGREE, are_joined, canonical_topology, corner_of, flip_edge_arrays,
                                   triangle_normal)
 from vwsim.geometry.topology import Topology
-from vwsim.physics.adhesion import morse, smooth_switch
+from vwsim.physics.adhesion_potential import morse, smooth_switch
 from vwsim.physics.bending import atan2_fast
 
 DEFAULT_MIN_ANGLE_DEG = 10.0
@@ -757,7 +757,7 @@ def adhesion_flip_terms(adhesion, vertices: np.ndarray, topology: Topology, cent
     midpoints = getattr(adhesion, "quadrature", "vertices") == "edge_midpoints"
     if area == "reference" and not midpoints:
         return {}
-    from vwsim.physics.adhesion import adhesion_potential
+    from vwsim.physics.adhesion_potential import adhesion_potential
 
     x = np.ascontiguousarray(vertices, dtype=np.float64)
     dist = np.empty(len(x))
@@ -769,7 +769,7 @@ def adhesion_flip_terms(adhesion, vertices: np.ndarray, topology: Topology, cent
     # vertex by a fixed area), and chi is that energy's
     out = {"adhesion_area": area, "adhesion_energy": float(res.energy - res.energy_wall)}
     if area == "reference":
-        out["adhesion_midpoints"] = (dist, adhesion._fixed_area, adhesion.U, adhesion.rho, adhesion.r_switch,
+        out["adhesion_midpoints"] = (dist, adhesion.fixed_area, adhesion.U, adhesion.rho, adhesion.r_switch,
                                      adhesion.cutoff)
     else:
         out["adhesion_weight"] = adhesion_potential(dist, adhesion.U, adhesion.rho, adhesion.r_switch,
