@@ -97,7 +97,8 @@ def science_section(res: dict, add) -> None:
     add(f"| (reported) a lone run on {t2} threads | {lone['ms_per_step']:.3f} ms/step = {lone['tau_per_s']:.2f} "
         f"tau/s, {sc['tau_per_s_per_core_lone']:.2f} per core | - |")
     add(f"| Figure 6 grid to t = {g['t_end']:g} in about an hour (<= {TARGETS['fig6_hours']:g} h) | "
-        f"{g['hours']:.2f} h at dt {g['dt']:g} (at dt {dt:g}: {g['hours_at_default_dt']:.2f} h) | "
+        f"{g['hours']:.2f} h at dt {g['dt']:g}"
+        + (f" (at dt {dt:g}: {g['hours_at_default_dt']:.2f} h)" if dt != g["dt"] else "") + " | "
         f"{verdict(g['hours'], TARGETS['fig6_hours'], 'h')} |")
     add(f"| the step, 10,242 / 702 with output, <= {TARGETS['step_ms_2']:g} ms on {t2} threads | {w2:.3f} ms | "
         f"{verdict(w2, TARGETS['step_ms_2'], 'ms')} |")
