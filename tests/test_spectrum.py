@@ -115,8 +115,8 @@ def spectral_slope(ratio):
 
 @pytest.mark.slow  # 500 time units on 642 vertices, ~30 s
 def test_free_vesicle_spectrum_follows_helfrich_on_642_vertices():
-    """Measured (seed 3, the thermal upkeep defaults): |u_lm|^2 / Helfrich = 1.00, 1.24,
-    1.22, 1.17 for l = 2..5 (standard errors 0.22, 0.16, 0.08, 0.07); slope -0.95 over
+    """Measured (seed 3, the thermal upkeep defaults): |u_lm|^2 / Helfrich = 1.22, 1.24,
+    1.27, 1.19 for l = 2..5 (standard errors 0.19, 0.17, 0.08, 0.06); slope -1.00 over
     l = 2..5. A factor two in kappa, or the wrong curvature convention ((kappa/2) (2H)^2
     against kappa H^2), fails it; so does a tension (the slope). Tolerance: 40 % per mode on
     this coarse mesh, 0.15 on the slope; no inverted face."""
@@ -131,9 +131,9 @@ def test_free_vesicle_spectrum_follows_helfrich_on_642_vertices():
 @pytest.mark.timeout(1800)  # 1,500 time units on 2,562 vertices, ~6 min
 def test_free_vesicle_spectrum_follows_helfrich_on_2562_vertices():
     """The issue's test at 2,562 vertices. Measured (seed 3, t = 1,500, the thermal upkeep
-    defaults): ratios 0.81, 1.10, 1.12, 1.15, 1.22 for l = 2..6 (standard errors 0.11, 0.06,
-    0.08, 0.06, 0.03), 1.17 and 1.18 at l = 7, 8; slope -0.94 over l = 2..8; smallest angle
-    24.3 deg. A static icosphere deformed by one Y_l0 carries 0.95-1.00 of the continuum
+    defaults): ratios 0.96, 1.10, 1.06, 1.12, 1.20 for l = 2..6 (standard errors 0.10, 0.11,
+    0.07, 0.03, 0.03), 1.13 and 1.18 at l = 7, 8; slope -0.97 over l = 2..8; smallest angle
+    25.0 deg. A static icosphere deformed by one Y_l0 carries 0.95-1.00 of the continuum
     energy for l <= 8 (test_one_mode_carries_the_continuum_bending_energy), so the 10-22 %
     excess at l >= 3 is the thermal, randomly triangulated mesh's softer discrete bending,
     not the integrator. Tolerance: 30 % per mode for l = 2..6, 0.1 on the slope; no inverted
