@@ -17,7 +17,6 @@ import subprocess
 import sys
 import tempfile
 import time
-import tomllib
 from pathlib import Path
 
 from perf import ROOT
@@ -58,14 +57,14 @@ def _rate(child: dict) -> dict:
 
 
 def fig6_grid() -> dict:
-    """Jobs and dt of configs/paper/fig6.toml (its [zip] rows times its [grid] values, its base run.dt)."""
-    spec = tomllib.loads(FIG6.read_text())
-    base = spec.get("base", {})
-    n_zip = max((len(v) for v in spec.get("zip", {}).values()), default=1)
-    n_grid = 1
-    for v in spec.get("grid", {}).values():
-        n_grid *= len(v)
-    return {"jobs": n_zip * n_grid, "dt": float(base["run"]["dt"])}
+    """Jobs and dt of configs/paper/fig6.toml, as `vwsim sweep` expands it."""
+    from vwsim.sweep import load_sweep
+
+    jobs = load_sweep(FIG6).jobs
+    dts = {float(job.case["run"]["dt"]) for job in jobs}
+    if len(dts) != 1:
+        raise ValueError(f"{FIG6} varies run.dt ({sorted(dts)}); the projection assumes one dt")
+    return {"jobs": len(jobs), "dt": dts.pop()}
 
 
 def science_rates(nv: int, np_: int, steps: int, log) -> dict:

@@ -93,7 +93,7 @@ re-sort of :mod:`vwsim.geometry.flips`), or the input object when nothing was ac
 
 Numba cache: the kernels here call jitted helpers of vwsim.geometry.flips (corner_of,
 are_joined, triangle_normal, flip_edge_arrays), vwsim.physics.bending (atan2_fast) and
-vwsim.physics.adhesion (morse, smooth_switch). numba's on-disk
+vwsim.physics.adhesion_potential (morse, smooth_switch). numba's on-disk
 cache of this module is not invalidated when those change: delete the *.nbi / *.nbc files
 under vwsim/ after editing them.
 """
@@ -313,7 +313,7 @@ def _apply_flip(faces, edges, edge_faces, edge_opposite, face_edges, degree, fac
     o0, o1 = edge_opposite[e, 0], edge_opposite[e, 1]
     f0, f1 = edge_faces[e, 0], edge_faces[e, 1]
     e_j_o0, e_o0_i, e_i_o1, e_o1_j = flip_edge_arrays(faces, edges, edge_faces, edge_opposite, face_edges,
-                                                       degree, e)
+                                                      degree, e)
     for k in range(4):
         face_n[f0, k] = work[_W_N0 + k]
         face_n[f1, k] = work[_W_N1 + k]
@@ -702,8 +702,8 @@ def mc_flip_topology(vertices: np.ndarray, topology: Topology, membrane, kT: flo
         return topology, result
     (edges, edge_faces, edge_opposite, face_edges,
      vf_ptr, vf_idx, vn_ptr, vn_idx) = canonical_topology(state.faces, state.edges, state.edge_faces,
-                                                           state.edge_opposite, state.face_edges, state.flipped,
-                                                           len(x))
+                                                          state.edge_opposite, state.face_edges, state.flipped,
+                                                          len(x))
     new = Topology(faces=state.faces, edges=edges, edge_faces=edge_faces, edge_opposite=edge_opposite,
                    face_edges=face_edges, vf_ptr=vf_ptr, vf_idx=vf_idx, vn_ptr=vn_ptr, vn_idx=vn_idx)
     return new, result

@@ -268,8 +268,8 @@ class Simulation:
             # the unchecked entry: these are the Simulation's own arrays, of the shapes it made
             a = self.adhesion
             nb = (t.vn_ptr, t.vn_idx) if a.quadrature == "edge_midpoints" else (NO_CSR, NO_CSR)
-            res = a.energy_forces_unchecked(self.x, t.faces, NO_CSR, NO_CSR, *nb, self.c[0], self.q, F, self.distance,
-                                   self.closest)
+            res = a.energy_forces_unchecked(self.x, t.faces, NO_CSR, NO_CSR, *nb, self.c[0], self.q, F,
+                                            self.distance, self.closest)
             self.e_adh, self.e_umb = res.energy, res.energy_umbrella
             self.chi, self.contacts = res.wrapping_fraction, res.contact_vertices
             self.force_p = np.asarray(res.force_on_particle, dtype=np.float64).reshape(1, 3)

@@ -10,6 +10,7 @@ import time
 from collections import deque
 from pathlib import Path
 from typing import Callable
+
 from vwsim.run import StopRequest
 from vwsim.sweep.jobs import JobRun, read_summary
 
