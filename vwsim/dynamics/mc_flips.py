@@ -110,6 +110,7 @@ from vwsim.geometry.flips import (DEFAULT_MIN_DEGREE, are_joined, canonical_topo
 from vwsim.geometry.topology import Topology
 from vwsim.physics.adhesion_potential import morse, smooth_switch
 from vwsim.physics.bending import atan2_fast
+from vwsim.physics.local_area import quarter_cotangents, voronoi_corner_areas
 
 DEFAULT_MIN_ANGLE_DEG = 10.0
 """Smallest corner angle a flip may create (degrees); see the module docstring."""
@@ -187,14 +188,10 @@ def _voronoi_face(x, p0, p1, p2):
     n2a = np.sqrt(nx * nx + ny * ny + nz * nz)
     if n2a == 0.0:
         return 0.0, 0.0, 0.0
-    inv = 1.0 / n2a
-    c0 = -(e1x * e2x + e1y * e2y + e1z * e2z) * inv
-    c1 = -(e2x * e0x + e2y * e0y + e2z * e0z) * inv
-    c2 = -(e0x * e1x + e0y * e1y + e0z * e1z) * inv
-    a0 = 0.125 * (e0x * e0x + e0y * e0y + e0z * e0z) * c0
-    a1 = 0.125 * (e1x * e1x + e1y * e1y + e1z * e1z) * c1
-    a2 = 0.125 * (e2x * e2x + e2y * e2y + e2z * e2z) * c2
-    return a1 + a2, a2 + a0, a0 + a1
+    l0 = e0x * e0x + e0y * e0y + e0z * e0z
+    l1 = e1x * e1x + e1y * e1y + e1z * e1z
+    l2 = e2x * e2x + e2y * e2y + e2z * e2z
+    return voronoi_corner_areas(l0, l1, l2, *quarter_cotangents(l0, l1, l2, 1.0 / n2a))
 
 
 @jit

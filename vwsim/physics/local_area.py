@@ -83,9 +83,10 @@ AREAS = VERTEX_AREAS[1:]  # "voronoi", "barycentric": the mesh's own vertex area
 
 
 # Speed notes (scripts/bench_local_area.py measures these; docs/performance.md has the
-# numbers). The kernels are written out per component: no tuple-returning helpers, one loop
-# per pass. Vertex indices are read as uint64 so that numba drops its negative-index
-# wraparound from every gather and scatter (18% off the vertex-area pass): faces must index
+# numbers). The kernels are written out per component, one loop per pass; the two face
+# formulas below (shared with the fused membrane kernel and the Metropolis flips) are small
+# functions that numba inlines. Vertex indices are read as uint64 so that numba drops its
+# negative-index wraparound from every gather and scatter (18% off the vertex-area pass): faces must index
 # vertices in [0, N), as every caller's faces do. The force pass reads what the area pass
 # stored per face (cotangents and squared edge lengths, scaled so that it needs no 1/|N|) and
 # forms only the three spring factors h_m: 2.7x faster at 10,242 vertices than the
@@ -93,6 +94,25 @@ AREAS = VERTEX_AREAS[1:]  # "voronoi", "barycentric": the mesh's own vertex area
 # zeros, so it gives h_m = 0 and adds exactly nothing (for finite weights) without a branch
 # (the branch cost 8% of the force pass). Storing 1/|N|-scaled lengths costs the area pass 4
 # multiplies but saves the force pass more: the layout with the least total time.
+
+
+@jit
+def quarter_cotangents(l0, l1, l2, inv_n):
+    """cot(angle m) / 4 at the corners m = 0, 1, 2 of a face, from the squared lengths L_m of
+    the edges opposite them and 1 / |N| (|N| = 2 A_f): (L_{m+1} + L_{m+2} - L_m) / (8 |N|)."""
+    k8 = 0.125 * inv_n
+    return (l1 + l2 - l0) * k8, (l2 + l0 - l1) * k8, (l0 + l1 - l2) * k8
+
+
+@jit
+def voronoi_corner_areas(l0, l1, l2, c0, c1, c2):
+    """Each corner's part of a face's Voronoi vertex areas (units: length^2), from the squared
+    edge lengths L_m and ``quarter_cotangents`` c_m = cot(angle m) / 4: corner m gets
+    (L_{m+1} cot_{m+1} + L_{m+2} cot_{m+2}) / 8 (signed for an obtuse face; the three sum to A_f)."""
+    t0 = l0 * c0
+    t1 = l1 * c1
+    t2 = l2 * c2
+    return 0.5 * (t1 + t2), 0.5 * (t2 + t0), 0.5 * (t0 + t1)
 
 
 @jit
@@ -134,10 +154,7 @@ def _face_pass(vertices, faces, voronoi, areas, frames):
                 frames[f, k] = 0.0
             continue
         inv = 1.0 / n2a
-        k8 = 0.125 * inv
-        c0 = (l1 + l2 - l0) * k8  # cot(angle m) / 4 = -e_{m+1}.e_{m+2} / (4 |N|)
-        c1 = (l2 + l0 - l1) * k8
-        c2 = (l0 + l1 - l2) * k8
+        c0, c1, c2 = quarter_cotangents(l0, l1, l2, inv)
         frames[f, 0] = inv
         frames[f, 1] = c0
         frames[f, 2] = c1
@@ -147,13 +164,10 @@ def _face_pass(vertices, faces, voronoi, areas, frames):
         frames[f, 5] = l1 * q
         frames[f, 6] = l2 * q
         if voronoi:
-            # corner m's part of the face: 1/8 of L c of its two edges (L_m c_m / 2 here)
-            t0 = l0 * c0
-            t1 = l1 * c1
-            t2 = l2 * c2
-            areas[p0] += 0.5 * (t1 + t2)
-            areas[p1] += 0.5 * (t2 + t0)
-            areas[p2] += 0.5 * (t0 + t1)
+            a0, a1, a2 = voronoi_corner_areas(l0, l1, l2, c0, c1, c2)
+            areas[p0] += a0
+            areas[p1] += a1
+            areas[p2] += a2
         else:
             areas[p0] += n2a / 6.0
             areas[p1] += n2a / 6.0

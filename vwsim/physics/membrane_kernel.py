@@ -31,6 +31,7 @@ from vwsim.errors import MeshError
 from vwsim.geometry.topology import Topology, build_topology
 from vwsim.physics.area import area_penalty, as_forces, as_positions
 from vwsim.physics.bending import HALF_ANGLE_T_MAX, atan2_fast, atan_small
+from vwsim.physics.local_area import quarter_cotangents, voronoi_corner_areas
 from vwsim.physics.tethers import tether_stretch
 from vwsim.physics.volume import volume_penalty
 
@@ -80,19 +81,15 @@ def _face_pass(x, faces, lo, hi, face_normal, bary, voronoi, sums):
         bary[a] += third
         bary[b] += third
         bary[c] += third
-        # Voronoi: corner m gets (L_{m+1} c_{m+1} + L_{m+2} c_{m+2}) / 8, c_m = cot(angle m),
-        # L_m the squared length of the edge opposite m: |N| c_a = u.v, |N| c_b = u.u - u.v,
-        # |N| c_c = v.v - u.v, and L_a = |v - u|^2, L_b = v.v, L_c = u.u
+        # Voronoi corner areas (vwsim.physics.local_area) from the squared lengths of the
+        # edges opposite a, b, c: |v - u|^2, |v|^2, |u|^2
         uu = ux * ux + uy * uy + uz * uz
         vv = vx * vx + vy * vy + vz * vz
-        uv = ux * vx + uy * vy + uz * vz
-        k8 = 0.125 * inv_n
-        ta = (uu + vv - 2.0 * uv) * uv * k8
-        tb = vv * (uu - uv) * k8
-        tc = uu * (vv - uv) * k8
-        voronoi[a] += tb + tc
-        voronoi[b] += tc + ta
-        voronoi[c] += ta + tb
+        l0 = uu + vv - 2.0 * (ux * vx + uy * vy + uz * vz)
+        va, vb, vc = voronoi_corner_areas(l0, vv, uu, *quarter_cotangents(l0, vv, uu, inv_n))
+        voronoi[a] += va
+        voronoi[b] += vb
+        voronoi[c] += vc
     sums[0] = area2
     sums[1] = vol6
 
