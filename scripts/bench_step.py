@@ -100,7 +100,7 @@ def segments(sim, n_steps: int) -> None:
         t3 = pc()
         t = sim.topology  # the arguments of Simulation.compute_forces
         nb = (t.vn_ptr, t.vn_idx) if a.quadrature == "edge_midpoints" else (NO_CSR, NO_CSR)
-        res = a._energy_forces(x, t.faces, NO_CSR, NO_CSR, *nb, sim.c[0], sim.q, F, sim.distance, sim.closest)
+        res = a.energy_forces_unchecked(x, t.faces, NO_CSR, NO_CSR, *nb, sim.c[0], sim.q, F, sim.distance, sim.closest)
         t4 = pc()
         sim.force_p = np.asarray(res.force_on_particle, dtype=np.float64).reshape(1, 3)
         sim.torque_p = np.asarray(res.torque_on_particle, dtype=np.float64)

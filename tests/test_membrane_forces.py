@@ -458,7 +458,7 @@ def test_kernel_dihedral_angles_match_atan2_on_both_branches(name):
     x, f = makers[name]()
     topo = build_topology(f, len(x))
     _, _, s = run_loop_call(x, topo, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0, np.zeros_like(x))
-    theta = s.edge_theta_over_l * s.edge_work[:, 2]
+    theta = s.edge_theta_over_l * s.edge_length
     n = np.cross(x[f[:, 1]] - x[f[:, 0]], x[f[:, 2]] - x[f[:, 0]])
     n /= np.linalg.norm(n, axis=1)[:, None]
     n0, n1 = n[topo.edge_faces[:, 0]], n[topo.edge_faces[:, 1]]

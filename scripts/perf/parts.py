@@ -93,7 +93,7 @@ def membrane_pass_fns(sim) -> dict:
     import numpy as np
 
     from vwsim.physics.area import area_penalty
-    from vwsim.physics.membrane_kernel import MembraneScratch, _edge_pass, _face_pass, _force_pass, _vertex_pass
+    from vwsim.physics.membrane_kernel import MembraneScratch, edge_pass, face_pass, force_pass, vertex_pass
     from vwsim.physics.volume import volume_penalty
 
     M, t, x = sim.membrane, sim.topology, sim.x
@@ -106,14 +106,15 @@ def membrane_pass_fns(sim) -> dict:
     Fe, Ff = np.zeros_like(x), np.zeros_like(x)
     ones, zero_chunk, vh = np.ones(nv), np.zeros((3, nv)), s.vertex_H.copy()
     vvor, vwork = s.vertex_voronoi.copy(), s.vertex_work.copy()
+    w = s.block[0]
     return {
-        "mk_face": lambda: _face_pass(x, t.faces, 0, nf, s.face_normal, bary, vor, sums),
-        "mk_edge": lambda: _edge_pass(x, t.edges, t.edge_faces, 0, ne, s.face_normal, s.edge_theta_over_l,
-                                      s.edge_work, curv, M.k_tether, M.tether_min, M.tether_max, Fe, sums),
-        "mk_vertex": lambda: _vertex_pass(0, nv, M.kappa_b, M.H0, M.k_local_area, M.reference_areas, ones, vh, vvor,
-                                          zero_chunk, vwork, sums),
-        "mk_force": lambda: _force_pass(x, t.faces, t.face_edges, 0, nf, s.face_normal, s.edge_theta_over_l,
-                                        s.vertex_work, g_a, g_v, Ff),
+        "mk_face": lambda: face_pass(x, t.faces, 0, nf, s.face_normal, bary, vor, sums, w),
+        "mk_edge": lambda: edge_pass(x, t.edges, t.edge_faces, 0, ne, s.face_normal, s.edge_theta_over_l,
+                                     s.edge_length, curv, M.k_tether, M.tether_min, M.tether_max, Fe, sums, w),
+        "mk_vertex": lambda: vertex_pass(0, nv, M.kappa_b, M.H0, M.k_local_area, M.reference_areas, ones, vh, vvor,
+                                         zero_chunk, vwork, sums),
+        "mk_force": lambda: force_pass(x, t.faces, t.face_edges, 0, nf, s.face_normal, s.edge_theta_over_l,
+                                       s.vertex_work, g_a, g_v, Ff, w),
     }
 
 

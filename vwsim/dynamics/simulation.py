@@ -367,7 +367,7 @@ class Simulation:
         folded onto its neighbour, where theta_e wraps through +-pi and the bending energy
         jumps (docs/dynamics.md, defect 2); vwsim run stops there (FOLD_LIMIT_DEG)."""
         s = self.membrane.scratch
-        return float(np.degrees(np.max(np.abs(s.edge_theta_over_l * s.edge_work[:, 2]))))
+        return float(np.degrees(np.max(np.abs(s.edge_theta_over_l * s.edge_length))))
 
     def kinetic_energy(self) -> float:
         if self.mass_scale is None:
