@@ -92,16 +92,15 @@ def membrane_pass_fns(sim) -> dict:
     numbers (same operations, no drift to inf or denormals)."""
     import numpy as np
 
-    from vwsim.physics.area import area_penalty
+    from vwsim.physics.area import constraint_penalty
     from vwsim.physics.membrane_kernel import MembraneScratch, edge_pass, face_pass, force_pass, vertex_pass
-    from vwsim.physics.volume import volume_penalty
 
     M, t, x = sim.membrane, sim.topology, sim.x
     nv, nf, ne = len(x), len(t.faces), len(t.edges)
     membrane_kernel_fn(sim, np.zeros_like(x))()  # fills M.scratch for this state ...
     s = MembraneScratch(*(a.copy() for a in M.scratch.arrays()))  # ... copied here
-    _, g_a = area_penalty(float(s.energies[3]), M.kappa_a, M.area_target)
-    _, g_v = volume_penalty(float(s.energies[4]), M.kappa_v, M.volume_target)
+    _, g_a = constraint_penalty(float(s.energies[3]), M.kappa_a, M.area_target)
+    _, g_v = constraint_penalty(float(s.energies[4]), M.kappa_v, M.volume_target)
     bary, vor, curv, sums = np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(8)
     Fe, Ff = np.zeros_like(x), np.zeros_like(x)
     ones, zero_chunk, vh = np.ones(nv), np.zeros((3, nv)), s.vertex_H.copy()

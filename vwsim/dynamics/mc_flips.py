@@ -92,8 +92,10 @@ The returned Topology is array-for-array ``build_topology(new_faces)`` (the cano
 re-sort of :mod:`vwsim.geometry.flips`), or the input object when nothing was accepted.
 
 Numba cache: the kernels here call jitted helpers of vwsim.geometry.flips (corner_of,
-are_joined, triangle_normal, flip_edge_arrays), vwsim.physics.bending (atan2_fast) and
-vwsim.physics.adhesion_potential (morse, smooth_switch). numba's on-disk
+are_joined, triangle_normal, flip_edge_arrays) and of the physics terms (bending:
+atan2_fast, vertex_bending; area: constraint_penalty_change; local_area:
+quarter_cotangents, voronoi_corner_areas; tethers: tether_potential; adhesion_potential:
+morse, smooth_switch), which give the energy change the same formulas as the run. numba's on-disk
 cache of this module is not invalidated when those change: delete the *.nbi / *.nbc files
 under vwsim/ after editing them.
 """
@@ -109,8 +111,10 @@ from vwsim.geometry.flips import (DEFAULT_MIN_DEGREE, are_joined, canonical_topo
                                   triangle_normal)
 from vwsim.geometry.topology import Topology
 from vwsim.physics.adhesion_potential import morse, smooth_switch
-from vwsim.physics.bending import atan2_fast
+from vwsim.physics.area import constraint_penalty_change
+from vwsim.physics.bending import atan2_fast, vertex_bending
 from vwsim.physics.local_area import quarter_cotangents, voronoi_corner_areas
+from vwsim.physics.tethers import tether_potential
 
 DEFAULT_MIN_ANGLE_DEG = 10.0
 """Smallest corner angle a flip may create (degrees); see the module docstring."""
@@ -235,37 +239,11 @@ def _angles_ok(x, a, b, c, nn, cot_min):
 
 
 @jit
-def _tether(length, k, l_min, l_max):
-    if length > l_max:
-        s = length - l_max
-    elif length < l_min:
-        s = length - l_min
-    else:
-        return 0.0
-    return k * s * s
-
-
-@jit
 def _length(x, a, b):
     dx = x[a, 0] - x[b, 0]
     dy = x[a, 1] - x[b, 1]
     dz = x[a, 2] - x[b, 2]
     return np.sqrt(dx * dx + dy * dy + dz * dz)
-
-
-@jit
-def _bend(m, a, H0):
-    """(M/A - H0)^2 A, one vertex's bending energy over 2 kappa_b."""
-    d = m / a - H0
-    return d * d * a
-
-
-@jit
-def _penalty_change(x_old, dx, kappa, target):
-    """kappa (X' - X_t)^2 / X' - kappa (X - X_t)^2 / X, X' = X + dx, without cancellation."""
-    if kappa == 0.0:
-        return 0.0
-    return kappa * dx * (1.0 - target * target / (x_old * (x_old + dx)))
 
 
 @jit
@@ -462,10 +440,10 @@ def _mc_sweep(x, faces, edges, edge_faces, edge_opposite, face_edges, degree, fa
         kappa_b = p[_KAPPA_B]
         if kappa_b != 0.0:
             H0 = p[_H0]
-            db = (_bend(mi, ai, H0) - _bend(vert_m[i], vert_ab[i], H0)
-                  + _bend(mj, aj, H0) - _bend(vert_m[j], vert_ab[j], H0)
-                  + _bend(mo0, ao0, H0) - _bend(vert_m[o0], vert_ab[o0], H0)
-                  + _bend(mo1, ao1, H0) - _bend(vert_m[o1], vert_ab[o1], H0))
+            db = (vertex_bending(mi, ai, H0) - vertex_bending(vert_m[i], vert_ab[i], H0)
+                  + vertex_bending(mj, aj, H0) - vertex_bending(vert_m[j], vert_ab[j], H0)
+                  + vertex_bending(mo0, ao0, H0) - vertex_bending(vert_m[o0], vert_ab[o0], H0)
+                  + vertex_bending(mo1, ao1, H0) - vertex_bending(vert_m[o1], vert_ab[o1], H0))
             dE += 2.0 * kappa_b * db
 
         # global area and volume: exact new totals
@@ -479,8 +457,8 @@ def _mc_sweep(x, faces, edges, edge_faces, edge_opposite, face_edges, degree, fa
                  + y1z * (yjx * y0y - yjy * y0x)) / 6.0
         work[_W_DA] = d_area
         work[_W_DV] = d_vol
-        dE += _penalty_change(totals[0], d_area, p[_KAPPA_A], p[_AREA_T])
-        dE += _penalty_change(totals[1], d_vol, p[_KAPPA_V], p[_VOLUME_T])
+        dE += constraint_penalty_change(totals[0], d_area, p[_KAPPA_A], p[_AREA_T])
+        dE += constraint_penalty_change(totals[1], d_vol, p[_KAPPA_V], p[_VOLUME_T])
 
         # Voronoi areas of the four corners: old faces (i, j, o0), (j, i, o1) out, new in
         a_i0, a_j0, a_o0 = _voronoi_face(x, i, j, o0)
@@ -505,8 +483,8 @@ def _mc_sweep(x, faces, edges, edge_faces, edge_opposite, face_edges, degree, fa
 
         k_t = p[_K_TETHER]
         if k_t != 0.0:
-            dE += (_tether(_length(x, o0, o1), k_t, p[_L_MIN], p[_L_MAX])
-                   - _tether(_length(x, i, j), k_t, p[_L_MIN], p[_L_MAX]))
+            dE += (tether_potential(_length(x, o0, o1), k_t, p[_L_MIN], p[_L_MAX])[0]
+                   - tether_potential(_length(x, i, j), k_t, p[_L_MIN], p[_L_MAX])[0])
 
         d_adh = 0.0
         if adh_mode == _ADH_VORONOI:

@@ -11,9 +11,9 @@ Force on vertex a of face f: -dE_a/dA * dA_f/dx_a, with
 
 For speed the term is evaluated inside ``vwsim.physics.membrane_kernel.membrane_kernel``, which
 computes bending, area and volume in the same passes over the mesh; this module holds the
-formula (``area_penalty``) and the public function, which runs that same kernel with the
-other terms switched off, so the tested code is the code the run loop runs. The argument
-checks shared by the three membrane modules live here too.
+formula (``constraint_penalty``, shared with the volume term) and the public function, which
+runs that same kernel with the other terms switched off, so the tested code is the code the
+run loop runs. The argument checks shared by the three membrane modules live here too.
 """
 import math
 
@@ -23,12 +23,22 @@ from vwsim._numba import jit
 
 
 @jit
-def area_penalty(area, kappa_a, area_target):
-    """E_a = kappa_a (A - A_t)^2 / A and dE_a/dA; exactly (0, 0) when kappa_a == 0."""
-    if kappa_a == 0.0:
+def constraint_penalty(value, kappa, target):
+    """kappa (X - X_t)^2 / X and its derivative kappa (1 - X_t^2 / X^2); exactly (0, 0) when
+    kappa == 0. The global area term (X = A, E_a) and the volume term (X = V, E_v)."""
+    if kappa == 0.0:
         return 0.0, 0.0
-    d = area - area_target
-    return kappa_a * d * d / area, kappa_a * (1.0 - (area_target / area) ** 2)
+    d = value - target
+    return kappa * d * d / value, kappa * (1.0 - (target / value) ** 2)
+
+
+@jit
+def constraint_penalty_change(value, dx, kappa, target):
+    """constraint_penalty(X + dx) - constraint_penalty(X) (energies), without the cancellation
+    of the difference: kappa dx (1 - X_t^2 / (X (X + dx)))."""
+    if kappa == 0.0:
+        return 0.0
+    return kappa * dx * (1.0 - target * target / (value * (value + dx)))
 
 
 def area_energy_forces(vertices, faces, kappa_a: float, area_target: float, forces=None):
@@ -42,7 +52,7 @@ def area_energy_forces(vertices, faces, kappa_a: float, area_target: float, forc
 
     Returns (energy, forces).
     """
-    # imported here because bending.py imports area_penalty from this module
+    # imported here because the kernel imports constraint_penalty from this module
     from vwsim.physics.membrane_kernel import run_membrane_kernel
 
     kappa_a = check_scalar("kappa_a", kappa_a, nonnegative=True)

@@ -88,6 +88,14 @@ def atan2_fast(y, x):
     return math.copysign(t, y)
 
 
+@jit
+def vertex_bending(m, a, H0):
+    """(M_i / A_i - H0)^2 A_i (dimensionless): vertex i's part of E_bend / (2 kappa_b), from its
+    integrated curvature M_i [length] and area A_i [length^2]."""
+    d = m / a - H0
+    return d * d * a
+
+
 # atan(t) for |t| <= HALF_ANGLE_T_MAX: t + t u P(u), u = t^2, P a degree-7 Chebyshev
 # interpolant of (atan(t) - t) / (t u) on u in [0, 1/16], evaluated by Estrin's scheme;
 # max relative error 1.1e-16 against long-double arctan (scripts/fit_atan.py reproduces the

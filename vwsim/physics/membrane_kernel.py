@@ -34,11 +34,10 @@ from vwsim._numba import jit as strict_jit
 from vwsim._numba import jit_kernel as jit, jit_kernel_parallel as jit_parallel, prange
 from vwsim.errors import MeshError
 from vwsim.geometry.topology import Topology, build_topology
-from vwsim.physics.area import area_penalty, as_forces, as_positions
-from vwsim.physics.bending import HALF_ANGLE_T_MAX, atan2_fast, atan_small
+from vwsim.physics.area import as_forces, as_positions, constraint_penalty
+from vwsim.physics.bending import HALF_ANGLE_T_MAX, atan2_fast, atan_small, vertex_bending
 from vwsim.physics.local_area import quarter_cotangents, voronoi_corner_areas
-from vwsim.physics.tethers import tether_stretch
-from vwsim.physics.volume import volume_penalty
+from vwsim.physics.tethers import tether_potential, tether_stretch
 
 CHUNKS = 2
 """Fixed number of chunks of each pass (see the module docstring)."""
@@ -163,7 +162,7 @@ def face_pass(x, faces, lo, hi, face_normal, bary, voronoi, sums, w):
 
 
 @strict_jit
-def _tether_walls(x, edges, start, n, w, k_tether, forces):
+def _tether_walls(x, edges, start, n, w, k_tether, l_min, l_max, forces):
     """The block's edges outside the tether walls: their force into ``forces`` (+=); returns
     their energy.
 
@@ -171,17 +170,17 @@ def _tether_walls(x, edges, start, n, w, k_tether, forces):
     only slowed (as one loop over all edges, 0.2 ms against 0.04 at 10,242 vertices)."""
     e_tether = 0.0
     for k in range(n):
-        stretch = w[E_STRETCH * BLOCK + k]
-        if stretch == 0.0:
+        if w[E_STRETCH * BLOCK + k] == 0.0:
             continue
-        e_tether += k_tether * stretch * stretch
         le = w[E_LEN * BLOCK + k]
+        v, dv = tether_potential(le, k_tether, l_min, l_max)
+        e_tether += v
         if le == 0.0:
             continue
         i = np.uint64(edges[start + k, 0])
         j = np.uint64(edges[start + k, 1])
         # F_i = -V'(l) (x_i - x_j) / l
-        scale = 2.0 * k_tether * stretch / le
+        scale = dv / le
         for d in range(3):
             g = scale * (x[j, d] - x[i, d])
             forces[i, d] += g
@@ -274,7 +273,7 @@ def edge_pass(x, edges, edge_faces, lo, hi, face_normal, edge_theta_over_l, edge
             curvature[np.uint64(edges[e, 0])] += m
             curvature[np.uint64(edges[e, 1])] += m
         if n_stretched and k_tether > 0.0:
-            e_tether += _tether_walls(x, edges, start, n, w, k_tether, forces)
+            e_tether += _tether_walls(x, edges, start, n, w, k_tether, l_min, l_max, forces)
     sums[2] = e_tether
 
 
@@ -291,12 +290,13 @@ def vertex_pass(lo, hi, kappa_b, H0, k_loc, reference_areas, vertex_area, vertex
     for i in range(lo, hi):
         area = vertex_area[i] + chunk_vertex[0, i]
         vor = vertex_voronoi[i] + chunk_vertex[1, i]
-        h = (vertex_H[i] + chunk_vertex[2, i]) / area
+        m = vertex_H[i] + chunk_vertex[2, i]
+        h = m / area
         vertex_area[i] = area
         vertex_voronoi[i] = vor
         vertex_H[i] = h
         d = h - H0
-        bend += d * d * area
+        bend += vertex_bending(m, area, H0)
         vertex_work[i, 0] = kappa_b * d
         vertex_work[i, 1] = kappa_b * (h * h - h0sq) / 3.0
         strain = (vor - reference_areas[i]) / reference_areas[i]
@@ -508,8 +508,8 @@ def membrane_kernel(x, faces, edges, edge_faces, face_edges,
     e_bend = 2.0 * kappa_b * (s0[3] + s1[3])
     e_loc = k_loc * (s0[4] + s1[4])
     e_tether = s0[2] + s1[2]
-    e_a, g_a = area_penalty(area, kappa_a, area_target)
-    e_v, g_v = volume_penalty(volume, kappa_v, volume_target)
+    e_a, g_a = constraint_penalty(area, kappa_a, area_target)
+    e_v, g_v = constraint_penalty(volume, kappa_v, volume_target)
     energies[0] = e_bend
     energies[1] = e_a
     energies[2] = e_v

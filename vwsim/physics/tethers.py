@@ -49,6 +49,13 @@ def tether_stretch(length, l_min, l_max):
 
 
 @jit
+def tether_potential(length, k, l_min, l_max):
+    """One edge's V(l) = k stretch^2 [energy] and V'(l) = 2 k stretch [energy / length]."""
+    stretch = tether_stretch(length, l_min, l_max)
+    return k * stretch * stretch, 2.0 * k * stretch
+
+
+@jit
 def _tether_energy_forces(vertices, edges, k, l_min, l_max, forces):
     """Add -grad E_tether into ``forces`` (N, 3) and return E_tether (see module docstring).
 
@@ -62,14 +69,13 @@ def _tether_energy_forces(vertices, edges, k, l_min, l_max, forces):
         dy = vertices[i, 1] - vertices[j, 1]
         dz = vertices[i, 2] - vertices[j, 2]
         length = np.sqrt(dx * dx + dy * dy + dz * dz)
-        stretch = tether_stretch(length, l_min, l_max)
-        if stretch == 0.0:
+        v, dv = tether_potential(length, k, l_min, l_max)
+        if dv == 0.0:
             continue
-        energy += k * stretch * stretch
+        energy += v
         if length == 0.0:
             continue
-        # -V'(l) / l
-        scale = -2.0 * k * stretch / length
+        scale = -dv / length
         forces[i, 0] += scale * dx
         forces[i, 1] += scale * dy
         forces[i, 2] += scale * dz

@@ -15,21 +15,13 @@ does not depend on where the origin is, so it rounds better far from it.)
 The penalty assumes V > 0: an inverted or collapsed mesh is for the run loop's guards.
 
 As for the area term, the kernel is ``vwsim.physics.membrane_kernel.membrane_kernel``; this module
-holds the formula (``volume_penalty``), the target volume and the public function.
+holds the target volume and the public function; the penalty's formula is the area term's
+(``vwsim.physics.area.constraint_penalty``, X = V).
 """
 import math
 
-from vwsim._numba import jit
 from vwsim.physics.area import check_scalar
-
-
-@jit
-def volume_penalty(volume, kappa_v, volume_target):
-    """E_v = kappa_v (V - V_t)^2 / V and dE_v/dV; exactly (0, 0) when kappa_v == 0."""
-    if kappa_v == 0.0:
-        return 0.0, 0.0
-    d = volume - volume_target
-    return kappa_v * d * d / volume, kappa_v * (1.0 - (volume_target / volume) ** 2)
+from vwsim.physics.membrane_kernel import run_membrane_kernel
 
 
 def target_volume(area_target: float, reduced_volume: float) -> float:
@@ -54,9 +46,6 @@ def volume_energy_forces(vertices, faces, kappa_v: float, volume_target: float, 
 
     Returns (energy, forces).
     """
-    # imported here because bending.py imports volume_penalty from this module
-    from vwsim.physics.membrane_kernel import run_membrane_kernel
-
     kappa_v = check_scalar("kappa_v", kappa_v, nonnegative=True)
     volume_target = check_scalar("volume_target", volume_target, positive=True)
     energies, forces = run_membrane_kernel(vertices, faces, forces, kappa_v=kappa_v,
