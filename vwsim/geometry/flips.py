@@ -13,6 +13,11 @@ angles at i and j are each at most the sum of the old angles there, and those fo
 2 pi - alpha - beta < pi. So a quad never flips back, and a sweep over all edges,
 repeated until none flips (at most ``max_sweeps`` times), converges in practice.
 
+The mesh building's flips (:func:`vwsim.geometry.vesicle.flip_to_delaunay`) test the same
+condition from the same corner terms (:func:`corner_dot_cross`), but as the angle sum
+alpha + beta > pi + 1e-10 and with guard rules of their own; they keep that threshold so
+that built meshes stay as they were (see there).
+
 A flip is refused (and counted by reason) when
 
 * duplicate: o0 == o1, or o0 and o1 are already joined by an edge (the flip would make a
@@ -87,15 +92,21 @@ class FlipStats:
 
 @jit
 def _corner_dot(vertices, o, p, q):
-    """(x_p - x_o) . (x_q - x_o), the numerator of _cot_at (the same operations)."""
+    """(x_p - x_o) . (x_q - x_o), the dot of corner_dot_cross (the same operations)."""
     return ((vertices[p, 0] - vertices[o, 0]) * (vertices[q, 0] - vertices[o, 0])
             + (vertices[p, 1] - vertices[o, 1]) * (vertices[q, 1] - vertices[o, 1])
             + (vertices[p, 2] - vertices[o, 2]) * (vertices[q, 2] - vertices[o, 2]))
 
 
 @jit
-def _cot_at(vertices, o, p, q):
-    """cot of the angle at vertex o in triangle (o, p, q); +-1e300 when degenerate."""
+def corner_dot_cross(vertices, o, p, q):
+    """(u . w, |u x w|) with u = x_p - x_o, w = x_q - x_o: |u| |w| times the cosine and the
+    sine of the angle at vertex o in triangle (o, p, q).
+
+    The one home of the corner terms the two Delaunay tests are made of: the cotangent
+    dot / cross here (the run's flips), the angle atan2(cross, dot) in the mesh building's
+    flips (:func:`vwsim.geometry.vesicle.flip_to_delaunay`).
+    """
     ux = vertices[p, 0] - vertices[o, 0]
     uy = vertices[p, 1] - vertices[o, 1]
     uz = vertices[p, 2] - vertices[o, 2]
@@ -106,7 +117,13 @@ def _cot_at(vertices, o, p, q):
     cx = uy * wz - uz * wy
     cy = uz * wx - ux * wz
     cz = ux * wy - uy * wx
-    cross = np.sqrt(cx * cx + cy * cy + cz * cz)
+    return dot, np.sqrt(cx * cx + cy * cy + cz * cz)
+
+
+@jit
+def _cot_at(vertices, o, p, q):
+    """cot of the angle at vertex o in triangle (o, p, q); +-1e300 when degenerate."""
+    dot, cross = corner_dot_cross(vertices, o, p, q)
     if cross == 0.0:
         return 1e300 if dot >= 0.0 else -1e300
     return dot / cross

@@ -29,7 +29,7 @@ import numpy as np
 
 from vwsim._numba import jit
 from vwsim.geometry.checks import check_mesh, load_mesh, signed_volume, volume_centroid
-from vwsim.geometry.flips import triangle_normal
+from vwsim.geometry.flips import corner_dot_cross, triangle_normal
 
 SurfaceMap = Callable[[np.ndarray], np.ndarray]
 
@@ -187,11 +187,10 @@ def equalize_density(surface_map: SurfaceMap, U: np.ndarray, axes=DENSITY_AXES, 
 
 @jit
 def _angle(X, o, a, b):
-    """Angle at vertex o of the triangle (o, a, b)."""
-    ux, uy, uz = X[a, 0] - X[o, 0], X[a, 1] - X[o, 1], X[a, 2] - X[o, 2]
-    vx, vy, vz = X[b, 0] - X[o, 0], X[b, 1] - X[o, 1], X[b, 2] - X[o, 2]
-    cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
-    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ux * vx + uy * vy + uz * vz)
+    """Angle at vertex o of the triangle (o, a, b), atan2(|u x w|, u . w) of the corner terms
+    of :func:`vwsim.geometry.flips.corner_dot_cross`."""
+    dot, cross = corner_dot_cross(X, o, a, b)
+    return math.atan2(cross, dot)
 
 
 @jit
@@ -231,6 +230,15 @@ def flip_to_delaunay(X, F, max_passes):
     A flip is skipped if the new edge already exists, if an end of the old edge has
     only three neighbours, or if a new face would face against the old pair.
     Returns the number of flips.
+
+    The condition is that of the run's flips (:mod:`vwsim.geometry.flips`), from the same
+    corner terms (``corner_dot_cross``), but tested as the angle sum alpha + beta > pi + 1e-10
+    where the run tests cot(alpha) + cot(beta) < -1e-9; the guard rules differ too (the run
+    keeps degree >= 4 and refuses creases). The two thresholds decide near-cocircular quads
+    differently, which the prolate spheroid has many of (its 2562-vertex mesh moves by up to
+    0.065 with the run's test), so the building keeps its own and built meshes stay as they were.
+    numba's on-disk cache of this function is not invalidated when flips.py changes: delete
+    the *.nbi / *.nbc files under vwsim/ after editing corner_dot_cross or triangle_normal.
     """
     n = X.shape[0]
     nf = F.shape[0]
