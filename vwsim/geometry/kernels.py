@@ -6,8 +6,9 @@ allocates the output when ``out`` is not given, and calls the kernel. Kernels ne
 The wrappers of face- and edge-local quantities allocate nothing when given ``out``;
 ``mean_curvature`` allocates its intermediates (mixed areas, weights, normals), so a hot
 loop that owns those buffers chains the kernels instead: ``_mixed_vertex_areas`` +
-``_cotan_weights`` + vertex pseudonormals -> ``_mean_curvature``. The pseudonormals are
-those of :mod:`vwsim.geometry.pseudonormals` (numpy, built once per mesh, not hot).
+``_cotan_weights`` + vertex pseudonormals -> ``_mean_curvature``. The pseudonormals and the
+corner angles (``corner_angles``, ``min_angle``) are those of
+:mod:`vwsim.geometry.pseudonormals` (numpy, built once per mesh, not hot).
 
 Inputs
 ------
@@ -59,12 +60,6 @@ def _cross(u, v):
 @jit
 def _norm(u):
     return np.sqrt(_dot(u, u))
-
-
-@jit
-def _angle(u, v):
-    """Angle between u and v, atan2(|u x v|, u . v): accurate near 0 and pi."""
-    return np.arctan2(_norm(_cross(u, v)), _dot(u, v))
 
 
 @jit
@@ -189,24 +184,6 @@ def _mean_curvature(vertices, edges, weights, areas, normals, out_k, out_h):
         kn = out_k[i, 0] * normals[i, 0] + out_k[i, 1] * normals[i, 1] + out_k[i, 2] * normals[i, 2]
         magnitude = np.sqrt(out_k[i, 0] ** 2 + out_k[i, 1] ** 2 + out_k[i, 2] ** 2)
         out_h[i] = np.sign(kn) * 0.5 * magnitude
-
-
-@jit
-def _corner_angles(vertices, faces, out):
-    for f in range(faces.shape[0]):
-        for k in range(3):
-            u, v = _corner_vectors(vertices, faces, f, k)
-            out[f, k] = _angle(u, v)
-
-
-@jit
-def _min_angle(vertices, faces):
-    smallest = np.pi
-    for f in range(faces.shape[0]):
-        for k in range(3):
-            u, v = _corner_vectors(vertices, faces, f, k)
-            smallest = min(smallest, _angle(u, v))
-    return smallest
 
 
 @jit
@@ -438,19 +415,21 @@ def corner_angles(vertices: np.ndarray, faces: np.ndarray, out: np.ndarray | Non
     """Corner angles theta_{f,k} at vertex faces[f, k], shape (F, 3), in radians.
 
     theta = atan2(|u x v|, u . v) with u, v the two edges leaving the corner; rows sum to pi.
+    Computed by :func:`vwsim.geometry.pseudonormals.corner_angles`.
     """
     n = _check_vertices(vertices)
     nf = _check_indices("faces", faces, 3, n)
     out = _output(out, (nf, 3))
-    _corner_angles(vertices, faces, out)
+    out[...] = pn.corner_angles(vertices, faces)
     return out
 
 
 def min_angle(vertices: np.ndarray, faces: np.ndarray) -> float:
-    """Smallest corner angle of the mesh, min_{f,k} theta_{f,k}, in radians (pi/3 at best)."""
+    """Smallest corner angle of the mesh, min_{f,k} theta_{f,k}, in radians (pi/3 at best),
+    of :func:`vwsim.geometry.pseudonormals.corner_angles`."""
     n = _check_vertices(vertices)
     _check_indices("faces", faces, 3, n)
-    return float(_min_angle(vertices, faces))
+    return float(pn.corner_angles(vertices, faces).min())
 
 
 def edge_lengths(vertices: np.ndarray, edges: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:

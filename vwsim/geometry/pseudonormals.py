@@ -30,7 +30,11 @@ def face_normals_areas(vertices, faces):
     return n, 0.5 * twice_area
 
 
-def _corner_angles(vertices, faces):
+def corner_angles(vertices, faces):
+    """Corner angles theta_{f,k} = atan2(|u x v|, u . v) at vertex faces[f, k], shape (F, 3), in
+    radians; u, v the two edges leaving the corner. The one home of the corner angle: the
+    vertex pseudonormals' weights here, and :func:`vwsim.geometry.kernels.corner_angles` and
+    ``min_angle``."""
     out = np.empty(faces.shape, dtype=np.float64)
     for k in range(3):
         p = vertices[faces[:, k]]
@@ -55,7 +59,7 @@ def face_pseudonormals(vertices, faces, source="particle mesh"):
 def vertex_pseudonormals(vertices, faces, source="particle mesh"):
     """Angle-weighted vertex pseudonormals n_v = sum_f theta_f n_f / |...| (unit, (N, 3))."""
     n = face_pseudonormals(vertices, faces, source)
-    weighted = _corner_angles(vertices, faces)[:, :, None] * n[:, None, :]
+    weighted = corner_angles(vertices, faces)[:, :, None] * n[:, None, :]
     acc = np.zeros((len(vertices), 3))
     np.add.at(acc, faces.ravel(), weighted.reshape(-1, 3))
     return _unit_rows(acc, source, "vertex")
