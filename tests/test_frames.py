@@ -71,3 +71,34 @@ def test_snapshots_read_xdmf_frames(tmp_path):
     run_case(_case("xdmf", steps=200), tmp_path / "x")
     out = plot_snapshots(read_run(tmp_path / "x"), "sim", tmp_path / "snap.png", times=[0.4])
     assert out is not None and out.stat().st_size > 10_000
+
+
+def test_vtu_frames_are_zlib_blocks_at_the_frame_level_and_meshio_is_left_as_it_was(tmp_path):
+    import base64
+    import zlib
+
+    import meshio.vtu._vtu as meshio_vtu
+
+    from vwsim.io import frames
+
+    rng = np.random.default_rng(0)
+    V = rng.normal(size=(500, 3))
+    F = rng.integers(0, 500, size=(900, 3))
+    H = rng.normal(size=500)
+    frames.FrameWriter(tmp_path).write(0, 0.0, V, F, {"mean_curvature": H}, V[:4], F[:2] % 4)
+    assert meshio_vtu.zlib is zlib  # the writer's level applies to the frame only
+    path = tmp_path / "frames" / "vesicle_000000000.vtu"
+    root = ET.parse(path).getroot()
+    assert root.get("compressor") == "vtkZLibDataCompressor"
+    points = next(d for d in root.iter("DataArray") if d.get("Name") == "Points").text.strip()
+    # base64 of the header (UInt32: number of blocks, block size, last block size, each
+    # compressed size), then base64 of the compressed 32 kB blocks
+    n_blocks = -(-V.nbytes // 32768)
+    header_chars = 4 * -(-4 * (3 + n_blocks) // 3)
+    header = np.frombuffer(base64.b64decode(points[:header_chars]), dtype=np.uint32)
+    blocks = base64.b64decode(points[header_chars:])
+    first = blocks[:int(header[3])]
+    assert first == zlib.compress(V.tobytes()[:32768], frames.FRAME_ZLIB_LEVEL)
+    assert first != zlib.compress(V.tobytes()[:32768])  # not meshio's default level
+    mesh = load_frame(path)
+    assert np.array_equal(mesh.points, V) and np.array_equal(mesh.cells[0].data, F)

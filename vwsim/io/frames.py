@@ -16,13 +16,46 @@ always lists exactly the frames that are complete.
 """
 from __future__ import annotations
 
+import contextlib
+import zlib
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import meshio
+import meshio.vtu._vtu as _meshio_vtu
 import numpy as np
 
 from vwsim.cache import write_text_atomic
+
+FRAME_ZLIB_LEVEL = 1
+"""zlib level of the VTU frames' binary blocks (meshio uses zlib's default, 6)."""
+
+
+class _ZlibAtLevel:
+    """What meshio's VTU writer calls of the zlib module (``compress``), at FRAME_ZLIB_LEVEL."""
+
+    @staticmethod
+    def compress(data):
+        return zlib.compress(data, FRAME_ZLIB_LEVEL)
+
+
+@contextlib.contextmanager
+def _fast_zlib():
+    """Let meshio's VTU writer compress at FRAME_ZLIB_LEVEL while a frame is written.
+
+    meshio offers no level, and the compression is most of a frame's cost: level 1 writes a
+    10,242-vertex frame 2.5x faster than level 6, to the same size within 1 % (positions
+    barely compress at any level; docs/performance_notes.md). The files are ordinary
+    zlib-compressed VTU. Where meshio's writer does not look zlib up as a module global
+    (another meshio version), frames are written at its default level."""
+    if getattr(_meshio_vtu, "zlib", None) is not zlib:
+        yield
+        return
+    _meshio_vtu.zlib = _ZlibAtLevel
+    try:
+        yield
+    finally:
+        _meshio_vtu.zlib = zlib
 
 
 class FrameWriter:
@@ -46,7 +79,8 @@ class FrameWriter:
             # exact state.
             mesh = meshio.Mesh(np.asarray(V, dtype=np.float64), [("triangle", np.asarray(F, dtype=np.int32))],
                                point_data={k: np.asarray(v, dtype=np.float32) for k, v in data.items()})
-            meshio.write(self.frame_dir / fname, mesh, binary=True)
+            with _fast_zlib():
+                meshio.write(self.frame_dir / fname, mesh, binary=True)
             self.entries = [e for e in self.entries if not (e[1] == part and e[2] == f"frames/{fname}")]
             self.entries.append((time, part, f"frames/{fname}"))
         self._write_index()
