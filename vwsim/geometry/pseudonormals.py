@@ -15,6 +15,11 @@ Built once per rigid mesh (numpy, not a hot loop). A vanishing normal (a zero-ar
 folded edge or vertex) raises MeshError naming ``source``. Users: the particle's
 signed-distance query (:mod:`vwsim.geometry.closest_point`), the adhesion schemes' vertex
 normals, and the mesh-geometry wrappers of :mod:`vwsim.geometry.kernels`.
+
+Also the home of the area-weighted vertex normals, sum_f N_f / |sum_f N_f| over the faces
+incident to the vertex (:func:`area_weighted_vertex_normals`), along which the mesh building
+(:mod:`vwsim.geometry.vesicle`) projects its spring forces and the refinement
+(:mod:`vwsim.geometry.refine`) bends its new edge points.
 """
 import numpy as np
 
@@ -28,6 +33,22 @@ def face_normals_areas(vertices, faces):
     n = np.cross(b - a, c - a)
     twice_area = np.linalg.norm(n, axis=1)
     return n, 0.5 * twice_area
+
+
+def accumulate_rows(index, values, n):
+    """out[i] = the sum of the rows of ``values`` (M, 3) whose ``index`` is i, shape (n, 3), each
+    sum taken in the order of the rows (np.bincount by column: np.add.at's sums, faster)."""
+    return np.stack([np.bincount(index, weights=values[:, k], minlength=n) for k in range(3)], axis=1)
+
+
+def area_weighted_vertex_normals(vertices, faces):
+    """Unit vertex normals m_i / |m_i|, m_i = sum_{f incident to i} N_f (the area vectors of
+    :func:`face_normals_areas`, so each face weighs with its area; outward for CCW faces),
+    shape (N, 3); a vertex whose sum vanishes gets 0 (no MeshError: the building's meshes
+    are mid-relaxation)."""
+    n = accumulate_rows(faces.ravel(), np.repeat(face_normals_areas(vertices, faces)[0], 3, axis=0),
+                        len(vertices))
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
 def corner_angles(vertices, faces):

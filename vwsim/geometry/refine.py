@@ -12,24 +12,18 @@ n_b describe: p = (a + b)/2 + (l^2/8) k n, with the normal curvature along the e
 k = (n_b - n_a).(b - a) / l^2 and n the normalised mean of n_a and n_b, so that a refined
 smooth surface stays on it (a plain midpoint dents a sphere by l^2 / (8 R); Loop's edge
 rule, meant to go with moving the old vertices too, by more). Old vertices keep their places.
+The vertex normals are the area-weighted ones of
+:func:`vwsim.geometry.pseudonormals.area_weighted_vertex_normals`.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from vwsim.geometry.pseudonormals import area_weighted_vertex_normals
+
 
 def _edge_key(a: int, b: int) -> tuple[int, int]:
     return (a, b) if a < b else (b, a)
-
-
-def _vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Unit vertex normals, the area-weighted mean of the incident faces' (outward for a
-    positively oriented closed mesh)."""
-    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])  # 2 x area x normal
-    n = np.zeros_like(V)
-    for k in range(3):
-        np.add.at(n, F[:, k], fn)
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
 def refine_faces(vertices: np.ndarray, faces: np.ndarray, marked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -51,7 +45,7 @@ def refine_faces(vertices: np.ndarray, faces: np.ndarray, marked: np.ndarray) ->
         if not grow.any():
             break
         red |= grow
-    normals = _vertex_normals(V, F)
+    normals = area_weighted_vertex_normals(V, F)
     new_points = []
     index: dict[tuple[int, int], int] = {}
     for key in sorted(split):

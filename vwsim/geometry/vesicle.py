@@ -30,6 +30,7 @@ import numpy as np
 from vwsim._numba import jit
 from vwsim.geometry.checks import check_mesh, load_mesh, signed_volume, volume_centroid
 from vwsim.geometry.flips import corner_dot_cross, triangle_normal
+from vwsim.geometry.pseudonormals import accumulate_rows, area_weighted_vertex_normals
 
 SurfaceMap = Callable[[np.ndarray], np.ndarray]
 
@@ -316,16 +317,6 @@ def flip_to_delaunay(X, F, max_passes):
     return flips
 
 
-def _accumulate(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
-    """out[i] = sum of the rows of ``values`` whose ``index`` is i (a fast np.add.at)."""
-    return np.stack([np.bincount(index, weights=values[:, k], minlength=n) for k in range(3)], axis=1)
-
-
-def _vertex_normals(X: np.ndarray, F: np.ndarray) -> np.ndarray:
-    fn = np.cross(X[F[:, 1]] - X[F[:, 0]], X[F[:, 2]] - X[F[:, 0]])
-    return _normalize(_accumulate(F.ravel(), np.repeat(fn, 3, axis=0), len(X)))
-
-
 def radial_map(radius: Callable[[np.ndarray], np.ndarray]) -> SurfaceMap:
     """The star-shaped surface u -> r(u) u of a radial function r (about the origin).
     Marked ``radial`` so points are moved on it by radial re-projection."""
@@ -373,8 +364,8 @@ def _spring_steps(surface_map: SurfaceMap, U: np.ndarray, F: np.ndarray, steps: 
         L = np.linalg.norm(d, axis=1)
         L0 = stretch * math.sqrt(float(np.mean(L * L)))
         push = (np.maximum(L0 - L, 0.0) / L)[:, None] * d
-        force = _accumulate(np.concatenate([E[:, 0], E[:, 1]]), np.concatenate([push, -push]), len(X))
-        n = _vertex_normals(X, F)
+        force = accumulate_rows(np.concatenate([E[:, 0], E[:, 1]]), np.concatenate([push, -push]), len(X))
+        n = area_weighted_vertex_normals(X, F)
         force -= np.einsum("ij,ij->i", force, n)[:, None] * n
         move = dt * force
         length = np.linalg.norm(move, axis=1)
