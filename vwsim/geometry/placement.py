@@ -10,7 +10,8 @@ Sites (on the vesicle mesh; c = the vesicle's volume centroid):
   dimple      the north pole, accepted only if the surface rises above it elsewhere
               (a vesicle with a dimple there), else ValueError.
 The outward normal n at the site is the barycentric blend, over the face hit, of the
-angle-weighted vertex normals (Thurmer & Wuthrich): within 1e-2 rad of the smooth
+angle-weighted vertex normals (Thurmer & Wuthrich;
+:func:`vwsim.geometry.pseudonormals.vertex_pseudonormals`): within 1e-2 rad of the smooth
 surface's normal on the built vesicles from 642 vertices up, exact at a symmetric
 vertex. The site's reference tangent t (used to fix the roll about n) is the lab x axis
 for the poles and the dimple and the lab z axis for the waist, both projected on the
@@ -34,6 +35,7 @@ from vwsim._numba import jit
 from vwsim.config import SHAPE_ORIENTATIONS, orientation_names  # noqa: F401 (re-exported)
 from vwsim.geometry.cell_grid import FaceGrid, cell_range
 from vwsim.geometry.checks import triangle_triangle_distance, volume_centroid
+from vwsim.geometry.pseudonormals import vertex_pseudonormals
 from vwsim.geometry.rotation import quat_from_matrix as quaternion_from_matrix
 from vwsim.geometry.rotation import quat_to_matrix
 
@@ -112,19 +114,6 @@ def orientation_quaternion(shape: str, orientation: str, normal, tangent=None, b
 # sites
 
 
-def _vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Unit vertex normals: face normals summed with the weight of the face's angle there."""
-    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    fn /= np.linalg.norm(fn, axis=1)[:, None]
-    vn = np.zeros_like(V)
-    for k in range(3):
-        u = V[F[:, (k + 1) % 3]] - V[F[:, k]]
-        w = V[F[:, (k + 2) % 3]] - V[F[:, k]]
-        angle = np.arctan2(np.linalg.norm(np.cross(u, w), axis=1), np.einsum("ij,ij->i", u, w))
-        vn += np.stack([np.bincount(F[:, k], weights=angle * fn[:, j], minlength=len(V)) for j in range(3)], axis=1)
-    return vn / np.linalg.norm(vn, axis=1)[:, None]
-
-
 def _ray_exit(V: np.ndarray, F: np.ndarray, origin: np.ndarray, direction: np.ndarray):
     """Farthest crossing of the ray origin + s direction (s > 0) with the mesh: (s, face,
     barycentric weights of its corners). Moller-Trumbore on all faces at once."""
@@ -163,7 +152,7 @@ def site_frame(vesicle_V: np.ndarray, vesicle_F: np.ndarray, site: str):
         if V[:, 2].max() - point[2] <= 1e-3 * size:
             raise ValueError("site 'dimple': the vesicle has no dimple at its north pole "
                              "(nothing rises above it); use site 'north_pole'")
-    normal = _unit(w @ _vertex_normals(V, F)[F[f]])
+    normal = _unit(w @ vertex_pseudonormals(V, F, "vesicle mesh")[F[f]])
     tangent = np.array([0.0, 0.0, 1.0]) if site == "waist" else np.array([1.0, 0.0, 0.0])
     tangent = _unit(tangent - (tangent @ normal) * normal)
     return point, normal, tangent

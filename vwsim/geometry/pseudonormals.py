@@ -14,7 +14,8 @@ at sharp edges, corners and in concave regions:
 Built once per rigid mesh (numpy, not a hot loop). A vanishing normal (a zero-area face, a
 folded edge or vertex) raises MeshError naming ``source``. Users: the particle's
 signed-distance query (:mod:`vwsim.geometry.closest_point`), the adhesion schemes' vertex
-normals, and the mesh-geometry wrappers of :mod:`vwsim.geometry.kernels`.
+normals, the mesh-geometry wrappers of :mod:`vwsim.geometry.kernels`, and the site normal
+of the placement (:mod:`vwsim.geometry.placement`).
 
 Also the home of the area-weighted vertex normals, sum_f N_f / |sum_f N_f| over the faces
 incident to the vertex (:func:`area_weighted_vertex_normals`), along which the mesh building
