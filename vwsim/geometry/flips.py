@@ -16,7 +16,8 @@ repeated until none flips (at most ``max_sweeps`` times), converges in practice.
 The mesh building's flips (:func:`vwsim.geometry.vesicle.flip_to_delaunay`) test the same
 condition from the same corner terms (:func:`corner_dot_cross`), but as the angle sum
 alpha + beta > pi + 1e-10 and with guard rules of their own; they keep that threshold so
-that built meshes stay as they were (see there).
+that built meshes stay as they were (see there). They refuse a double edge with the same
+walk, :func:`are_joined`.
 
 A flip is refused (and counted by reason) when
 
@@ -168,7 +169,10 @@ def are_joined(faces, face_edges, edge_faces, o, start_face, target):
     """True if vertex ``o`` already has ``target`` as a neighbour.
 
     Walks the faces around ``o`` from ``start_face``: each neighbour is the successor of o
-    in exactly one of them, and crossing the edge (o, successor) gives the next face.
+    in exactly one of them, and crossing the edge (o, successor) gives the next face. The
+    one home of the walk: the run's flips, the Monte Carlo flips
+    (:mod:`vwsim.dynamics.mc_flips`) and the mesh building's
+    (:func:`vwsim.geometry.vesicle.flip_to_delaunay`).
     """
     f = start_face
     for _ in range(faces.shape[0]):

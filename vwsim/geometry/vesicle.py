@@ -29,8 +29,9 @@ import numpy as np
 
 from vwsim._numba import jit
 from vwsim.geometry.checks import check_mesh, load_mesh, signed_volume, volume_centroid
-from vwsim.geometry.flips import corner_dot_cross, triangle_normal
+from vwsim.geometry.flips import are_joined, corner_dot_cross, triangle_normal
 from vwsim.geometry.pseudonormals import accumulate_rows, area_weighted_vertex_normals
+from vwsim.geometry.topology import build_topology
 
 SurfaceMap = Callable[[np.ndarray], np.ndarray]
 
@@ -200,30 +201,6 @@ def _same_side(X, a, b, c, n):
     return m[0] * n[0] + m[1] * n[1] + m[2] * n[2] > 0.0
 
 
-@jit
-def _replace_neighbour(nbr, f, old, new):
-    for k in range(3):
-        if nbr[f, k] == old:
-            nbr[f, k] = new
-
-
-@jit
-def _are_neighbours(F, nbr, v, f, w):
-    """True if vertex w shares an edge with vertex v; f is a face containing v.
-    Walks the fan of faces around v through the face adjacency."""
-    h = f
-    while True:
-        k = 0
-        while F[h, k] != v:
-            k += 1
-        if F[h, (k + 1) % 3] == w or F[h, (k + 2) % 3] == w:
-            return True
-        h = nbr[h, (k + 2) % 3]  # across the edge entering v
-        if h == f:
-            return False
-
-
-@jit
 def flip_to_delaunay(X, F, max_passes):
     """Flip edges of the closed oriented mesh (X, F) in place until every edge is
     Delaunay on the surface: the two angles opposite an edge sum to at most pi.
@@ -238,28 +215,24 @@ def flip_to_delaunay(X, F, max_passes):
     keeps degree >= 4 and refuses creases). The two thresholds decide near-cocircular quads
     differently, which the prolate spheroid has many of (its 2562-vertex mesh moves by up to
     0.065 with the run's test), so the building keeps its own and built meshes stay as they were.
-    numba's on-disk cache of this function is not invalidated when flips.py changes: delete
-    the *.nbi / *.nbc files under vwsim/ after editing corner_dot_cross or triangle_normal.
+    The adjacency is that of :func:`~vwsim.geometry.topology.build_topology` (face_edges, and
+    edge_faces with its two slots in no particular order), kept up to date through the flips,
+    and "already exists" is the run's :func:`~vwsim.geometry.flips.are_joined`; the faces are
+    rewritten in the building's own layout (not ``flip_edge_arrays``'), which the order of its
+    sweep depends on.
+    numba's on-disk cache of the kernel is not invalidated when flips.py changes: delete
+    the *.nbi / *.nbc files under vwsim/ after editing corner_dot_cross, triangle_normal,
+    corner_of or are_joined.
     """
-    n = X.shape[0]
+    topo = build_topology(F, X.shape[0], source="mesh being built")
+    return _flip_to_delaunay(X, F, topo.face_edges, topo.edge_faces, np.diff(topo.vf_ptr), max_passes)
+
+
+@jit
+def _flip_to_delaunay(X, F, face_edges, edge_faces, degree, max_passes):
+    """The sweeps of :func:`flip_to_delaunay`, updating F, face_edges, edge_faces and degree
+    (faces around each vertex = its neighbours on a closed surface) in place."""
     nf = F.shape[0]
-    nbr = np.empty((nf, 3), np.int64)
-    # nbr[f, k] = the face across edge k (F[f, k] -> F[f, k+1]), found by sorting the
-    # directed edges and looking up each one's twin
-    key = np.empty(3 * nf, np.int64)
-    for f in range(nf):
-        for k in range(3):
-            key[3 * f + k] = F[f, k] * n + F[f, (k + 1) % 3]
-    order = np.argsort(key)
-    skey = key[order]
-    for f in range(nf):
-        for k in range(3):
-            twin = order[np.searchsorted(skey, F[f, (k + 1) % 3] * n + F[f, k])]
-            nbr[f, k] = twin // 3
-    degree = np.zeros(n, np.int64)
-    for f in range(nf):
-        for k in range(3):
-            degree[F[f, k]] += 1  # faces around a vertex = its neighbours (closed surface)
     flips = 0
     for _ in range(max_passes):
         done = 0
@@ -270,7 +243,8 @@ def flip_to_delaunay(X, F, max_passes):
                 if a > b:  # each edge once per pass, from the face where it runs low -> high
                     continue
                 o0 = F[f, (k + 2) % 3]
-                g = nbr[f, k]
+                e = face_edges[f, (k + 2) % 3]  # a -> b, opposite o0
+                g = edge_faces[e, 1] if edge_faces[e, 0] == f else edge_faces[e, 0]
                 j = 0
                 while F[g, j] != b:
                     j += 1
@@ -284,27 +258,27 @@ def flip_to_delaunay(X, F, max_passes):
                 n_old = (n0[0] + n1[0], n0[1] + n1[1], n0[2] + n1[2])
                 if not (_same_side(X, o1, b, o0, n_old) and _same_side(X, o0, a, o1, n_old)):
                     continue
-                if _are_neighbours(F, nbr, o0, f, o1):
+                if are_joined(F, face_edges, edge_faces, o0, f, o1):
                     continue
-                f_b0 = nbr[f, (k + 1) % 3]  # across b -> o0
-                f_0a = nbr[f, (k + 2) % 3]  # across o0 -> a
-                g_a1 = nbr[g, (j + 1) % 3]  # across a -> o1
-                g_1b = nbr[g, (j + 2) % 3]  # across o1 -> b
+                e_b0 = face_edges[f, k]  # b -> o0
+                e_0a = face_edges[f, (k + 1) % 3]  # o0 -> a
+                e_a1 = face_edges[g, j]  # a -> o1
+                e_1b = face_edges[g, (j + 1) % 3]  # o1 -> b
                 # faces (a, b, o0) and (b, a, o1) become (o1, b, o0) and (o0, a, o1)
                 F[f, 0] = o1
                 F[f, 1] = b
                 F[f, 2] = o0
-                nbr[f, 0] = g_1b
-                nbr[f, 1] = f_b0
-                nbr[f, 2] = g
+                face_edges[f, 0] = e_b0
+                face_edges[f, 1] = e
+                face_edges[f, 2] = e_1b
                 F[g, 0] = o0
                 F[g, 1] = a
                 F[g, 2] = o1
-                nbr[g, 0] = f_0a
-                nbr[g, 1] = g_a1
-                nbr[g, 2] = f
-                _replace_neighbour(nbr, g_1b, g, f)
-                _replace_neighbour(nbr, f_0a, f, g)
+                face_edges[g, 0] = e_a1
+                face_edges[g, 1] = e
+                face_edges[g, 2] = e_0a
+                edge_faces[e_1b, 0 if edge_faces[e_1b, 0] == g else 1] = f
+                edge_faces[e_0a, 0 if edge_faces[e_0a, 0] == f else 1] = g
                 degree[a] -= 1
                 degree[b] -= 1
                 degree[o0] += 1
