@@ -14,7 +14,7 @@ from perf.timing import THREADS, time_calls
 
 
 PROFILED_KERNELS = ("membrane_kernel", "vertex_to_surface_pass", "kick_open", "particle_open",
-                    "particle_close", "_flip_sweeps")
+                    "particle_close", "flip_sweeps")
 """The step's kernels whose dispatcher entries profile_advance reads (their own time is the kernel's)."""
 
 
@@ -63,7 +63,7 @@ def thread_info() -> dict:
                "vertex_to_vertex_pass": adhesion_schemes.vertex_to_vertex_pass,
                "vertex_open": ig.vertex_open, "kick_open": ig.kick_open, "closing_kick": ig.closing_kick,
                "particle_open": ig.particle_open,
-               "particle_close": ig.particle_close, "_flip_sweeps": flips._flip_sweeps,
+               "particle_close": ig.particle_close, "flip_sweeps": flips.flip_sweeps,
                "_mesh_quality": quality._mesh_quality}
     parallel = [n for n, k in kernels.items() if k.targetoptions.get("parallel")]
     try:

@@ -234,8 +234,8 @@ def flip_edge_arrays(faces, edges, edge_faces, edge_opposite, face_edges, degree
 
 
 @jit
-def _flip_sweeps(vertices, faces, edges, edge_faces, edge_opposite, face_edges, degree,
-                 cos_max_dihedral, fold_ratio, min_degree, max_sweeps, tol, flipped, stats):
+def flip_sweeps(vertices, faces, edges, edge_faces, edge_opposite, face_edges, degree,
+                cos_max_dihedral, fold_ratio, min_degree, max_sweeps, tol, flipped, stats):
     """Flip non-Delaunay edges in place; see the module docstring for the rules.
 
     cos_max_dihedral = cos(theta) and fold_ratio = tan(theta / 2) / 2 (the crease rule).
@@ -461,8 +461,8 @@ def flip_topology(vertices: np.ndarray, topology: Topology, *,
     else:
         theta = np.radians(max_dihedral_deg)
         cos_max, fold_ratio = float(np.cos(theta)), float(np.tan(theta / 2) / 2)
-    _flip_sweeps(v, faces, edges, edge_faces, edge_opposite, face_edges, degree, cos_max,
-                 fold_ratio, int(min_degree), int(max_sweeps), float(tol), flipped, stats)
+    flip_sweeps(v, faces, edges, edge_faces, edge_opposite, face_edges, degree, cos_max,
+                fold_ratio, int(min_degree), int(max_sweeps), float(tol), flipped, stats)
     result = FlipStats(n_flipped=int(stats[_N_FLIPPED]), n_sweeps=int(stats[_N_SWEEPS]),
                        refused_crease=int(stats[_CREASE]), refused_degree=int(stats[_DEGREE]),
                        refused_duplicate=int(stats[_DUPLICATE]),
