@@ -64,7 +64,7 @@ def thread_info() -> dict:
                "vertex_open": ig.vertex_open, "kick_open": ig.kick_open, "closing_kick": ig.closing_kick,
                "particle_open": ig.particle_open,
                "particle_close": ig.particle_close, "flip_sweeps": flips.flip_sweeps,
-               "_mesh_quality": quality._mesh_quality}
+               "mesh_quality_kernel": quality.mesh_quality_kernel}
     parallel = [n for n, k in kernels.items() if k.targetoptions.get("parallel")]
     try:
         layer = numba.threading_layer()  # known once a parallel kernel has run

@@ -37,7 +37,7 @@ class MeshQuality:
 
 
 @jit
-def _mesh_quality(vertices, faces, reference_areas, voronoi, out):
+def mesh_quality_kernel(vertices, faces, reference_areas, voronoi, out):
     """Fill out (float64 (7,)) with min angle, max angle (degrees), edge mean, edge
     std/mean, max |A_i/A_i0 - 1| (NaN if reference_areas is empty; A_i Voronoi if
     ``voronoi`` else barycentric), n_inverted and the rms of A_i/A_i0 - 1."""
@@ -161,7 +161,7 @@ def mesh_quality(vertices: np.ndarray, faces: np.ndarray, reference_areas=None,
         if not np.all(ref > 0.0):
             raise ValueError("reference_areas must be positive")
     out = np.empty(7)
-    _mesh_quality(v, f, ref, area == "voronoi", out)
+    mesh_quality_kernel(v, f, ref, area == "voronoi", out)
     return MeshQuality(min_angle_deg=float(out[0]), max_angle_deg=float(out[1]),
                        edge_length_mean=float(out[2]), edge_length_spread=float(out[3]),
                        max_area_change=float(out[4]), n_inverted=int(out[5]), rms_area_change=float(out[6]))
