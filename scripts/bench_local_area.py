@@ -10,7 +10,7 @@ The reference is a verbatim copy of the previous kernels (below, ``ref_*``, comp
 with cache=False), so the comparison does not depend on the module under test. On jittered
 icospheres (trimesh icosphere, vertices moved by a normal jitter of 0.1 mean edge lengths,
 seeded; reference areas 4 pi / N) it checks, for both vertex areas, energy and forces of
-``_local_area_energy_forces``, the vertex areas of ``vertex_area_kernel``, the forces of
+``local_area_kernel``, the vertex areas of ``vertex_area_kernel``, the forces of
 ``add_weighted_area_forces`` (random weights) against the reference: |dE| / |E| and
 max_i |dF_i| / max_i |F_i| (|.| the Euclidean norm of a vertex's force) must be below 1e-13.
 It exits with status 1 if any is not. For information (not checked against that tolerance:
@@ -37,7 +37,7 @@ import numpy as np
 import trimesh
 
 from vwsim.geometry.topology import build_topology
-from vwsim.physics.local_area import (add_weighted_area_forces, _local_area_energy_forces, vertex_area_kernel,
+from vwsim.physics.local_area import (add_weighted_area_forces, local_area_kernel, vertex_area_kernel,
                                       uniform_reference_areas)
 from vwsim.physics.membrane_kernel import run_membrane_kernel
 
@@ -202,8 +202,8 @@ def exactness(n_vertices):
         f0 = np.zeros_like(x)
         e0 = ref_local_area_energy_forces(x, f, 50.0, ref, voronoi, f0)
         f1 = np.zeros_like(x)
-        e1 = _local_area_energy_forces(x, f, 50.0, ref, voronoi, f1)
-        rows.append(("_local_area_energy_forces", mode, abs(e1 - e0) / abs(e0), force_rel(f1, f0)))
+        e1 = local_area_kernel(x, f, 50.0, ref, voronoi, f1)
+        rows.append(("local_area_kernel", mode, abs(e1 - e0) / abs(e0), force_rel(f1, f0)))
         a0, fr0 = np.empty(nv), np.empty((nf, 7))
         a1, fr1 = np.empty(nv), np.empty((nf, 7))
         ref_vertex_areas(x, f, voronoi, a0, fr0)
@@ -226,8 +226,8 @@ def exactness(n_vertices):
         fd0 = np.zeros_like(x)
         ed0 = ref_local_area_energy_forces(xd, f, 50.0, ref, True, fd0)
         fd1 = np.zeros_like(x)
-        ed1 = _local_area_energy_forces(xd, f, 50.0, ref, True, fd1)
-        rows.append(("_local_area_energy_forces, two zero-area faces", "voronoi", abs(ed1 - ed0) / abs(ed0),
+        ed1 = local_area_kernel(xd, f, 50.0, ref, True, fd1)
+        rows.append(("local_area_kernel, two zero-area faces", "voronoi", abs(ed1 - ed0) / abs(ed0),
                      force_rel(fd1, fd0)))
     return rows, {"E_loc": e0, "fused": fused}
 
@@ -272,7 +272,7 @@ def timing(n_vertices, blocks):
     weights = 2.0 * 50.0 * (areas - ref) / ref
     items = {
         "before: local area (previous kernel)": lambda: ref_local_area_energy_forces(x, f, 50.0, ref, True, forces),
-        "after: _local_area_energy_forces": lambda: _local_area_energy_forces(x, f, 50.0, ref, True, forces),
+        "after: local_area_kernel": lambda: local_area_kernel(x, f, 50.0, ref, True, forces),
         "before: vertex-area pass": lambda: ref_vertex_areas(x, f, True, old_areas, old_frames),
         "after: vertex-area pass (vertex_area_kernel)": lambda: vertex_area_kernel(x, f, True, areas, frames),
         "before: force pass": lambda: ref_add_weighted_area_forces(x, f, old_frames, weights, True, forces),
@@ -316,7 +316,7 @@ def main():
         for name, (med, lo, hi) in results[nv].items():
             print(f"  {name:56s} {med:7.3f} [{lo:.3f}, {hi:.3f}]")
         r = results[nv]
-        print(f"  speed-up: local area {r['before: local area (previous kernel)'][0] / r['after: _local_area_energy_forces'][0]:.2f}x")  # noqa: E501 (one report line)
+        print(f"  speed-up: local area {r['before: local area (previous kernel)'][0] / r['after: local_area_kernel'][0]:.2f}x")  # noqa: E501 (one report line)
     print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
     raise SystemExit(0 if ok else 1)
 

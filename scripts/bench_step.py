@@ -74,7 +74,7 @@ def segments(sim, n_steps: int) -> None:
     import numpy as np
 
     from vwsim.dynamics.integrators import kick_open, particle_close, particle_open
-    from vwsim.dynamics.simulation import NO_CSR, _NO_NOISE
+    from vwsim.dynamics.simulation import NO_CSR, NO_NOISE
 
     if sim.kT > 0 or sim.adhesion is None:
         raise SystemExit("--segments mirrors the bench case only (kT = 0, with adhesion)")
@@ -90,7 +90,7 @@ def segments(sim, n_steps: int) -> None:
     for _ in range(n_steps):
         t0 = pc()
         particle_open(sim.c, sim.vc, sim.force_p, inv_mp, sim.q, sim.Lb, sim.torque_p, sim.inertia, h, sim.decay_p,
-                      sim.sigma_p, _NO_NOISE, sim.decay_r, sim.sigma_r, _NO_NOISE[0], par.translates, par.rotates)
+                      sim.sigma_p, NO_NOISE, sim.decay_r, sim.sigma_r, NO_NOISE[0], par.translates, par.rotates)
         sim.step_count += 1
         t1 = pc()
         if sim.step_count % sim.case.membrane.flip_every == 0:

@@ -1,4 +1,4 @@
-"""Reproduce the coefficients of vwsim.physics.bending._ATAN_P and their error.
+"""Reproduce the coefficients of vwsim.physics.bending.ATAN_SMALL_COEFFS and their error.
 
 Usage:
 
@@ -14,7 +14,7 @@ whether they are the ones the module holds.
 import numpy as np
 from numpy.polynomial import Chebyshev, Polynomial
 
-from vwsim.physics.bending import _ATAN_P, HALF_ANGLE_T_MAX
+from vwsim.physics.bending import ATAN_SMALL_COEFFS, HALF_ANGLE_T_MAX
 
 DEGREE = 7
 
@@ -40,7 +40,8 @@ def main():
     error = float(np.max(np.abs(approx - reference) / reference))
     print("coefficients (u^0 .. u^7):", ", ".join(repr(float(c)) for c in coef))
     print(f"max relative error on (0, {HALF_ANGLE_T_MAX}]: {error:.3g}")
-    print("the module's _ATAN_P:", "identical" if tuple(float(c) for c in coef) == _ATAN_P else "DIFFERENT")
+    same = tuple(float(c) for c in coef) == ATAN_SMALL_COEFFS
+    print("the module's ATAN_SMALL_COEFFS:", "identical" if same else "DIFFERENT")
 
 
 if __name__ == "__main__":

@@ -44,9 +44,9 @@ from vwsim.geometry.flips import flip_topology
 from vwsim.geometry.quality import mesh_quality
 from vwsim.geometry.topology import build_topology
 from vwsim.physics.local_area import (DEFAULT_K_LOC, add_weighted_area_forces,
-                                      _local_area_energy_forces, vertex_area_kernel,
+                                      local_area_kernel, vertex_area_kernel,
                                       uniform_reference_areas, vertex_areas)
-from vwsim.physics.tethers import DEFAULT_K_TETHER, _tether_energy_forces, tether_bounds
+from vwsim.physics.tethers import DEFAULT_K_TETHER, tether_kernel, tether_bounds
 
 DT = 0.001
 GAMMA = 1.0
@@ -100,12 +100,12 @@ def stiffest_modes(subdivisions):
 
     def local(x):
         f = np.zeros_like(x)
-        _local_area_energy_forces(x, topo.faces, DEFAULT_K_LOC, ref, True, f)
+        local_area_kernel(x, topo.faces, DEFAULT_K_LOC, ref, True, f)
         return f
 
     def tether(x):
         f = np.zeros_like(x)
-        _tether_energy_forces(x, topo.edges, DEFAULT_K_TETHER, l_min, l_max, f)
+        tether_kernel(x, topo.edges, DEFAULT_K_TETHER, l_min, l_max, f)
         return f
 
     out = {}
@@ -144,8 +144,8 @@ def run(load, flips, regularise, area, reference, steps, subdivisions, shear_rat
             vertex_area_kernel(x, topo.faces, patch_voronoi, scratch_areas, scratch_frames)
             add_weighted_area_forces(x, topo.faces, scratch_frames, patch_load, patch_voronoi, f)
         if regularise:
-            _local_area_energy_forces(x, topo.faces, DEFAULT_K_LOC, ref, voronoi, f)
-            _tether_energy_forces(x, topo.edges, DEFAULT_K_TETHER, l_min, l_max, f)
+            local_area_kernel(x, topo.faces, DEFAULT_K_LOC, ref, voronoi, f)
+            tether_kernel(x, topo.edges, DEFAULT_K_TETHER, l_min, l_max, f)
         return f
 
     log = []

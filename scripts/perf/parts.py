@@ -12,7 +12,7 @@ def integration_fns(sim) -> dict:
     import numpy as np
 
     from vwsim.dynamics.integrators import kick_open, particle_close, particle_open
-    from vwsim.dynamics.simulation import _NO_NOISE
+    from vwsim.dynamics.simulation import NO_NOISE
 
     x, v, F = sim.x.copy(), sim.v.copy(), sim.forces.copy()
     c, vc, q, L = sim.c.copy(), sim.vc.copy(), sim.q.copy(), sim.Lb.copy()
@@ -21,7 +21,7 @@ def integration_fns(sim) -> dict:
     par = sim.case.particle
     tr, ro = par.translates, par.rotates
     # kT = 0 in the bench case: the noise arguments are not read (as in advance)
-    noise, noise_p, noise_r = v, _NO_NOISE, _NO_NOISE[0]
+    noise, noise_p, noise_r = v, NO_NOISE, NO_NOISE[0]
     work2 = np.empty(2)  # kick_open's scratch for max |v|^2, as advance() keeps one
 
     def step():

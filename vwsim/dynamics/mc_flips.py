@@ -26,12 +26,12 @@ below is a property of a STATE, applied to exactly the parts of it the flip chan
 that the flip from an allowed state to an allowed state and its reverse are refused or
 allowed together:
 
-* duplicate (reused from ``flips._flip_sweeps``, with its ``are_joined`` walk): o0 == o1 or
+* duplicate (reused from ``flips.flip_sweeps``, with its ``are_joined`` walk): o0 == o1 or
   o0 and o1 already joined. The flipped mesh would not be a manifold (a double edge); a
   manifold's reverse flip never fails it (i and j are joined by no other edge). The walk
   is the costliest test, so it is made last, only for flips the Metropolis test accepts
   (which flips are made does not depend on the order of the tests);
-* degree (reused from ``flips._flip_sweeps``): i or j would drop below ``min_degree``
+* degree (reused from ``flips.flip_sweeps``): i or j would drop below ``min_degree``
   (default 4 as for the Delaunay sweep, hard limit 3). As a state property "every vertex
   has degree >= min_degree": the flip lowers only deg i and deg j;
 * angle (new): a new face has a corner angle below ``min_angle_deg`` (default 10), or zero
@@ -283,7 +283,7 @@ def _rim(faces, face_edges, f0, f1, i, j):
 def _apply_flip(faces, edges, edge_faces, edge_opposite, face_edges, degree, face_n, edge_m, vert_m,
                 vert_ab, vert_av, totals, e, work):
     """Flip edge slot e (after _mc_sweep found it valid and filled ``work``): the topology
-    arrays as ``flips._flip_sweeps`` updates them, then the cached state."""
+    arrays as ``flips.flip_sweeps`` updates them, then the cached state."""
     i, j = edges[e, 0], edges[e, 1]
     o0, o1 = edge_opposite[e, 0], edge_opposite[e, 1]
     f0, f1 = edge_faces[e, 0], edge_faces[e, 1]

@@ -49,7 +49,7 @@ from vwsim.physics.local_area import uniform_reference_areas
 from vwsim.physics.membrane import membrane_model_for_case
 from vwsim.physics.tethers import mean_edge_length
 
-_NO_NOISE = np.zeros((1, 3))  # the noise argument of the integrator kernels at kT = 0 (not read)
+NO_NOISE = np.zeros((1, 3))  # the noise argument of the integrator kernels at kT = 0 (not read)
 
 MAX_STEP_FRACTION = 0.25
 """A vertex moving more than this fraction of the mean edge length in one step is runaway."""
@@ -304,9 +304,9 @@ class Simulation:
 
         def draw():  # in this order: vertices, particle translation, rotation
             if not thermal:
-                return v, _NO_NOISE, _NO_NOISE[0]
-            return (rng.standard_normal(x.shape), rng.standard_normal((1, 3)) if translates else _NO_NOISE,
-                    rng.standard_normal(3) if rotates else _NO_NOISE[0])
+                return v, NO_NOISE, NO_NOISE[0]
+            return (rng.standard_normal(x.shape), rng.standard_normal((1, 3)) if translates else NO_NOISE,
+                    rng.standard_normal(3) if rotates else NO_NOISE[0])
 
         if n_steps <= 0:
             return

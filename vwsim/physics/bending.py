@@ -104,14 +104,14 @@ def vertex_bending(m, a, H0):
 # membrane mesh) costs one division and this polynomial instead of atan2_fast's two divisions
 # and branches.
 HALF_ANGLE_T_MAX = 0.25
-_ATAN_P = (-0.3333333333333329, 0.19999999999926443, -0.14285714262605764, 0.11111108272689307,
+ATAN_SMALL_COEFFS = (-0.3333333333333329, 0.19999999999926443, -0.14285714262605764, 0.11111108272689307,
            -0.09090734578057891, 0.07686387281864882, -0.06553496420383453, 0.0472412109375)
 
 
 @jit
 def atan_small(t):
-    """atan(t) for |t| <= HALF_ANGLE_T_MAX, to round-off (see _ATAN_P)."""
-    c0, c1, c2, c3, c4, c5, c6, c7 = _ATAN_P
+    """atan(t) for |t| <= HALF_ANGLE_T_MAX, to round-off (see ATAN_SMALL_COEFFS)."""
+    c0, c1, c2, c3, c4, c5, c6, c7 = ATAN_SMALL_COEFFS
     u = t * t
     u2 = u * u
     u4 = u2 * u2

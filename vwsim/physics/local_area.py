@@ -254,7 +254,7 @@ def _area_strain_weights(s, reference_areas, k_loc):
 
 
 @jit
-def _local_area_energy_forces(vertices, faces, k_loc, reference_areas, voronoi, forces):
+def local_area_kernel(vertices, faces, k_loc, reference_areas, voronoi, forces):
     """Add -grad E_loc into ``forces`` (N, 3) and return E_loc (module docstring).
 
     vertices float64 (N, 3); faces int64 (F, 3) CCW, indices in [0, N);
@@ -331,6 +331,6 @@ def local_area_energy_forces(vertices: np.ndarray, faces: np.ndarray, k_loc: flo
         forces = np.zeros_like(v)
     elif forces.shape != v.shape or forces.dtype != np.float64 or not forces.flags.c_contiguous:
         raise ValueError("forces must be a C-contiguous float64 array shaped like vertices")
-    energy = _local_area_energy_forces(v, f, float(k_loc), ref, area == "voronoi", forces)
+    energy = local_area_kernel(v, f, float(k_loc), ref, area == "voronoi", forces)
     return energy, forces
 

@@ -56,7 +56,7 @@ def tether_potential(length, k, l_min, l_max):
 
 
 @jit
-def _tether_energy_forces(vertices, edges, k, l_min, l_max, forces):
+def tether_kernel(vertices, edges, k, l_min, l_max, forces):
     """Add -grad E_tether into ``forces`` (N, 3) and return E_tether (see module docstring).
 
     vertices float64 (N, 3); edges int64 (E, 2). Zero-length edges get no force (the
@@ -123,5 +123,5 @@ def tether_energy_forces(vertices: np.ndarray, edges: np.ndarray, k: float, l_mi
         forces = np.zeros_like(v)
     elif forces.shape != v.shape or forces.dtype != np.float64 or not forces.flags.c_contiguous:
         raise ValueError("forces must be a C-contiguous float64 array shaped like vertices")
-    energy = _tether_energy_forces(v, e, float(k), float(l_min), float(l_max), forces)
+    energy = tether_kernel(v, e, float(k), float(l_min), float(l_max), forces)
     return energy, forces
