@@ -19,6 +19,7 @@ from scipy.sparse.csgraph import connected_components
 from vwsim._numba import jit
 from vwsim.errors import MeshError
 from vwsim.geometry.cell_grid import FaceGrid, cell_range
+from vwsim.geometry.pseudonormals import face_normals_areas
 
 # ---------------------------------------------------------------------------
 # reading files
@@ -281,8 +282,8 @@ def self_intersections(V: np.ndarray, F: np.ndarray) -> tuple[int, tuple[int, in
 
 
 def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Area of each face, |(b - a) x (c - a)| / 2."""
-    return 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    """Area of each face, |(b - a) x (c - a)| / 2 (pseudonormals.face_normals_areas)."""
+    return face_normals_areas(V, F)[1]
 
 
 def signed_volume(V: np.ndarray, F: np.ndarray) -> float:

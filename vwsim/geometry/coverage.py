@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from vwsim._numba import jit
+from vwsim.geometry.pseudonormals import face_normals_areas
 
 COVERAGE_EDGES = 1.0
 """d_cov in units of the membrane's mean edge length at the start."""
@@ -36,8 +37,7 @@ def particle_vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray
     """a_j = (1/3) sum of the areas of the faces around vertex j (barycentric vertex areas)."""
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    tri = v[f]
-    face_area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    face_area = face_normals_areas(v, f)[1]
     a = np.zeros(len(v))
     for k in range(3):
         np.add.at(a, f[:, k], face_area / 3.0)

@@ -30,6 +30,7 @@ from scipy.spatial import ConvexHull
 from vwsim._numba import jit
 from vwsim.config import PARTICLE_DEFAULTS, PARTICLE_SHAPES  # noqa: F401 (the vocabulary, re-exported)
 from vwsim.geometry.checks import check_mesh, load_mesh, point_triangle_offset
+from vwsim.geometry.pseudonormals import face_normals_areas
 from vwsim.geometry.vesicle import (SurfaceMap, fibonacci_sphere, icosphere, is_icosphere_count, mesh_surface,
                                     radial_map)
 
@@ -288,7 +289,7 @@ def secant_offset(V: np.ndarray, F: np.ndarray, normals: np.ndarray | None = Non
     volume error of higher order in h; it does not use any known volume.
     """
     N = angle_weighted_normals(V, F) if normals is None else normals
-    A = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    A = face_normals_areas(V, F)[1]
     bend = np.zeros(len(F))
     for k in range(3):
         i, j = F[:, k], F[:, (k + 1) % 3]

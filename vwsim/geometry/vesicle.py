@@ -30,7 +30,7 @@ import numpy as np
 from vwsim._numba import jit
 from vwsim.geometry.checks import check_mesh, load_mesh, signed_volume, volume_centroid
 from vwsim.geometry.flips import are_joined, corner_dot_cross, triangle_normal
-from vwsim.geometry.pseudonormals import accumulate_rows, area_weighted_vertex_normals
+from vwsim.geometry.pseudonormals import accumulate_rows, area_weighted_vertex_normals, face_normals_areas
 from vwsim.geometry.topology import build_topology
 
 SurfaceMap = Callable[[np.ndarray], np.ndarray]
@@ -387,7 +387,7 @@ def biconcave_map(c0: float = EVANS_FUNG[0], c1: float = EVANS_FUNG[1], c2: floa
 
 def surface_area(V: np.ndarray, F: np.ndarray) -> float:
     """Sum of face areas."""
-    return float(0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1).sum())
+    return float(face_normals_areas(V, F)[1].sum())
 
 
 def reduced_volume(V: np.ndarray, F: np.ndarray) -> float:
